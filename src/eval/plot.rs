@@ -1,12 +1,17 @@
-//! Outcomes over time as a PNG: per run, a strip with one colored cell per
-//! frame (correct, FP only, FN only, FP+FN) and under it a bar per frame of
-//! the fraction of the wearers' visible face pixels left uncovered. Drawn
+//! Outcomes over time as a PNG, one block per scenario (or footage): a
+//! heading, then one row per variant with its label, a strip with one
+//! colored cell per frame (correct, FP only, FN only, FP+FN), under it a bar
+//! per frame of the fraction of the wearers' visible face pixels left
+//! uncovered, and the run's percentages at the right; one frame axis per
+//! block. An ablation (54 runs) fits on one screen, and a red band lines up
+//! across the variants of a scenario, so a failure shared by every variant
+//! (a detector matter) reads apart from one of a single tracker. Drawn
 //! straight into an [`RgbImage`] with the built-in bitmap font: no font
 //! files, no system libraries.
 
 use super::font::{GLYPH_H, draw_text, text_width};
 use super::metrics::Outcome;
-use super::run::{FrameRow, RunReport};
+use super::run::{FrameRow, Mode, RunReport};
 use image::{Rgb, RgbImage};
 
 /// Widest plot area, pixels: longer runs show the worst frame of each column.
@@ -16,9 +21,20 @@ pub const MAX_PLOT_RUNS: usize = 200;
 
 const MARGIN: u32 = 12;
 const TEXT_SCALE: u32 = 2;
-const STRIP_H: u32 = 14;
-const BAR_H: u32 = 22;
-const RUN_GAP: u32 = 14;
+const TEXT_H: u32 = GLYPH_H * TEXT_SCALE;
+const LINE_H: u32 = TEXT_H + 6;
+const STRIP_H: u32 = 10;
+const BAR_H: u32 = 10;
+/// Strip, one pixel of space, bar.
+const ROW_H: u32 = STRIP_H + 1 + BAR_H;
+const ROW_GAP: u32 = 5;
+/// Extra space where the mode changes within a block (static | paper | ours).
+const MODE_GAP: u32 = 6;
+/// Ticks and their small numbers under a block.
+const AXIS_H: u32 = GLYPH_H + 6;
+const BLOCK_GAP: u32 = 14;
+/// Space between the label, plot and figures columns.
+const COL_GAP: u32 = 12;
 /// Plot width aimed at for short runs, pixels.
 const TARGET_W: usize = 1000;
 
@@ -83,6 +99,66 @@ fn fill(img: &mut RgbImage, x: u32, y: u32, w: u32, h: u32, color: Rgb<u8>) {
     }
 }
 
+/// The runs of one source, in the order given.
+struct Block<'a> {
+    source: &'a str,
+    runs: Vec<&'a RunReport>,
+}
+
+/// Runs grouped by source, blocks in order of first appearance.
+fn blocks(runs: &[RunReport]) -> Vec<Block<'_>> {
+    let mut out: Vec<Block> = Vec::new();
+    for r in runs {
+        match out.iter_mut().find(|b| b.source == r.source) {
+            Some(b) => b.runs.push(r),
+            None => out.push(Block { source: &r.source, runs: vec![r] }),
+        }
+    }
+    out
+}
+
+/// Where a block's parts go, top y of each.
+#[derive(Debug, Clone, PartialEq)]
+struct BlockPlace {
+    heading_y: u32,
+    rows_y: Vec<u32>,
+    axis_y: u32,
+}
+
+/// Top of the first block: title and two legend lines above it.
+const BLOCKS_TOP: u32 = MARGIN + 3 * LINE_H + 8;
+
+/// The vertical layout of `blocks` and the image height.
+fn layout(blocks: &[Block]) -> (Vec<BlockPlace>, u32) {
+    let mut y = BLOCKS_TOP;
+    let mut places = Vec::with_capacity(blocks.len());
+    for b in blocks {
+        let heading_y = y;
+        y += LINE_H;
+        let mut rows_y = Vec::with_capacity(b.runs.len());
+        let mut last_mode: Option<Mode> = None;
+        for r in &b.runs {
+            if last_mode.is_some_and(|m| m != r.mode) {
+                y += MODE_GAP;
+            }
+            last_mode = Some(r.mode);
+            rows_y.push(y);
+            y += ROW_H + ROW_GAP;
+        }
+        let axis_y = y - ROW_GAP;
+        y = axis_y + AXIS_H + BLOCK_GAP;
+        places.push(BlockPlace { heading_y, rows_y, axis_y });
+    }
+    (places, y - BLOCK_GAP + MARGIN)
+}
+
+/// The figures column: percentages of frames, aligned under [`FIGURES_HEAD`].
+fn figures(run: &RunReport) -> String {
+    let s = &run.summary;
+    format!("{:>6.1}% {:>6.1}% {:>6.1}%", s.correct_pct, s.fp_pct, s.fn_pct)
+}
+const FIGURES_HEAD: &str = "correct  any FP  any FN";
+
 /// The plot of `runs` (at most [`MAX_PLOT_RUNS`]; the rest are left out and
 /// the title says so).
 pub fn plot(runs: &[RunReport]) -> RgbImage {
@@ -91,20 +167,17 @@ pub fn plot(runs: &[RunReport]) -> RgbImage {
     let frames_per_column = max_frames.div_ceil(MAX_PLOT_COLUMNS);
     let cell_w = if frames_per_column > 1 { 1 } else { (TARGET_W / max_frames).clamp(1, 6) as u32 };
     let plot_w = max_frames.div_ceil(frames_per_column) as u32 * cell_w;
-    let line_h = GLYPH_H * TEXT_SCALE + 6;
-    let small_h = GLYPH_H + 4;
     let legend = [
         Outcome::ALL.iter().map(|o| (o.label(), outcome_color(*o))).collect::<Vec<_>>(),
         vec![(LEAK_NOTE, LEAK), (FACE_NOTE, FACE_PRESENT)],
     ];
     let legend_w =
         |items: &[(&str, Rgb<u8>)]| -> u32 { items.iter().map(|(t, _)| 20 + text_width(t, TEXT_SCALE) + 18).sum() };
-    let width = legend.iter().map(|l| 2 * MARGIN + legend_w(l)).fold(2 * MARGIN + plot_w, u32::max);
-    let run_h = line_h + STRIP_H + 2 + BAR_H + small_h + RUN_GAP;
-    let height = MARGIN + 3 * line_h + 8 + run_h * shown.len() as u32 + MARGIN;
-    let mut img = RgbImage::from_pixel(width, height, BACKGROUND);
-
-    let mut y = MARGIN;
+    let blocks = blocks(shown);
+    let label_w = shown.iter().map(|r| text_width(&r.variant().label(), TEXT_SCALE)).max().unwrap_or(0);
+    let figures_w = text_width(FIGURES_HEAD, TEXT_SCALE);
+    let plot_x = MARGIN + label_w + COL_GAP;
+    let figures_x = plot_x + plot_w + COL_GAP;
     let mut title = format!("respectful eval: {} run(s)", shown.len());
     if shown.len() < runs.len() {
         title.push_str(&format!(" of {} (the rest left out)", runs.len()));
@@ -112,63 +185,72 @@ pub fn plot(runs: &[RunReport]) -> RgbImage {
     if frames_per_column > 1 {
         title.push_str(&format!(", worst of {frames_per_column} frames per column"));
     }
+    let heading = |b: &Block| -> String {
+        let r = b.runs[0];
+        format!("{}  {}x{}, {} frames", b.source, r.width, r.height, r.rows.len())
+    };
+    let width = legend
+        .iter()
+        .map(|l| 2 * MARGIN + legend_w(l))
+        .chain(blocks.iter().map(|b| 2 * MARGIN + text_width(&heading(b), TEXT_SCALE)))
+        .chain([2 * MARGIN + text_width(&title, TEXT_SCALE), figures_x + figures_w + MARGIN])
+        .fold(0, u32::max);
+    let (places, height) = layout(&blocks);
+    let mut img = RgbImage::from_pixel(width, height, BACKGROUND);
+
+    let mut y = MARGIN;
     draw_text(&mut img, MARGIN as i64, y as i64, &title, TEXT_SCALE, INK);
-    y += line_h;
+    y += LINE_H;
     for items in &legend {
         let mut x = MARGIN;
         for (text, color) in items {
-            fill(&mut img, x, y, 14, GLYPH_H * TEXT_SCALE, *color);
+            fill(&mut img, x, y, 14, TEXT_H, *color);
             x += 20;
             x += draw_text(&mut img, x as i64, y as i64, text, TEXT_SCALE, INK) + 18;
         }
-        y += line_h;
+        y += LINE_H;
     }
-    y += 8;
 
-    for run in shown {
-        let s = &run.summary;
-        let label = format!(
-            "{}  {}  {} frames: {:.1}% correct, {:.1}% FP, {:.1}% FN",
-            run.source,
-            run.variant().label(),
-            s.frames,
-            s.correct_pct,
-            s.fp_pct,
-            s.fn_pct
-        );
-        draw_text(&mut img, MARGIN as i64, y as i64, &label, TEXT_SCALE, INK);
-        y += line_h;
-        let cols = columns(&run.rows, frames_per_column);
-        for (k, c) in cols.iter().enumerate() {
-            let x = MARGIN + k as u32 * cell_w;
-            fill(&mut img, x, y, cell_w, STRIP_H, outcome_color(c.outcome));
-            let bar_top = y + STRIP_H + 2;
-            if c.face_present {
-                fill(&mut img, x, bar_top, cell_w, BAR_H, FACE_PRESENT);
-            }
-            if c.leak > 0.0 {
-                // Square-root scale: a 1% leak still shows as a tenth of the bar.
-                let h = ((c.leak.sqrt() * BAR_H as f64).ceil() as u32).clamp(1, BAR_H);
-                fill(&mut img, x, bar_top + BAR_H - h, cell_w, h, LEAK);
+    for (block, place) in blocks.iter().zip(&places) {
+        draw_text(&mut img, MARGIN as i64, place.heading_y as i64, &heading(block), TEXT_SCALE, INK);
+        draw_text(&mut img, figures_x as i64, place.heading_y as i64, FIGURES_HEAD, TEXT_SCALE, AXIS);
+        for (run, &row_y) in block.runs.iter().zip(&place.rows_y) {
+            let text_y = (row_y + (ROW_H - TEXT_H) / 2) as i64;
+            draw_text(&mut img, MARGIN as i64, text_y, &run.variant().label(), TEXT_SCALE, INK);
+            draw_text(&mut img, figures_x as i64, text_y, &figures(run), TEXT_SCALE, INK);
+            for (k, c) in columns(&run.rows, frames_per_column).iter().enumerate() {
+                let x = plot_x + k as u32 * cell_w;
+                fill(&mut img, x, row_y, cell_w, STRIP_H, outcome_color(c.outcome));
+                let bar_top = row_y + STRIP_H + 1;
+                if c.face_present {
+                    fill(&mut img, x, bar_top, cell_w, BAR_H, FACE_PRESENT);
+                }
+                if c.leak > 0.0 {
+                    // Square-root scale: a 1% leak still shows as a tenth of the bar.
+                    let h = ((c.leak.sqrt() * BAR_H as f64).ceil() as u32).clamp(1, BAR_H);
+                    fill(&mut img, x, bar_top + BAR_H - h, cell_w, h, LEAK);
+                }
             }
         }
-        // Frame axis: a tick every 50 frames, numbered every 100.
-        let axis_y = y + STRIP_H + 2 + BAR_H;
-        let run_w = cols.len() as u32 * cell_w;
-        fill(&mut img, MARGIN, axis_y, run_w, 1, AXIS);
-        let step = if max_frames > 2000 { (max_frames / 20).next_multiple_of(100) } else { 50 };
-        let mut f = 0;
-        while f <= run.rows.len() {
-            let tx = MARGIN + (f / frames_per_column) as u32 * cell_w;
-            fill(&mut img, tx, axis_y, 1, 3, AXIS);
-            if f % (2 * step) == 0 {
-                draw_text(&mut img, tx as i64, (axis_y + 4) as i64, &f.to_string(), 1, AXIS);
-            }
-            f += step;
-        }
-        y += STRIP_H + 2 + BAR_H + small_h + RUN_GAP;
+        draw_axis(&mut img, plot_x, place.axis_y, block, frames_per_column, cell_w, max_frames);
     }
     img
+}
+
+/// The frame axis under a block: a tick every `step` frames, numbered every other.
+fn draw_axis(img: &mut RgbImage, x0: u32, y: u32, block: &Block, per_column: usize, cell_w: u32, max_frames: usize) {
+    let frames = block.runs.iter().map(|r| r.rows.len()).max().unwrap_or(0);
+    fill(img, x0, y, frames.div_ceil(per_column) as u32 * cell_w, 1, AXIS);
+    let step = if max_frames > 2000 { (max_frames / 20).next_multiple_of(100) } else { 50 };
+    let mut f = 0;
+    while f <= frames {
+        let tx = x0 + (f / per_column) as u32 * cell_w;
+        fill(img, tx, y, 1, 3, AXIS);
+        if f % (2 * step) == 0 {
+            draw_text(img, tx as i64, (y + 4) as i64, &f.to_string(), 1, AXIS);
+        }
+        f += step;
+    }
 }
 
 const LEAK_NOTE: &str = "face pixels left visible (sqrt scale, full bar = 100%)";
@@ -178,7 +260,6 @@ const FACE_NOTE: &str = "a wearer's face is in view";
 mod tests {
     use super::*;
     use crate::eval::metrics::FrameScore;
-    use crate::eval::run::{Mode, RunReport};
     use crate::eval::summary::Summary;
     use crate::masking::MarkerPreset;
     use crate::vision::FeatureSet;
@@ -207,14 +288,18 @@ mod tests {
     }
 
     fn report(rows: Vec<FrameRow>) -> RunReport {
+        report_of("test", Mode::Tracker, FeatureSet::All, rows)
+    }
+
+    fn report_of(source: &str, mode: Mode, features: FeatureSet, rows: Vec<FrameRow>) -> RunReport {
         RunReport {
-            source: "test".into(),
+            source: source.into(),
             width: 64,
             height: 48,
             fps: 10.0,
             marker: MarkerPreset::Hat,
-            mode: Mode::Tracker,
-            features: FeatureSet::All,
+            mode,
+            features,
             seed: 0,
             jpeg_quality: None,
             model: crate::eval::model::ModelInfo {
@@ -248,15 +333,61 @@ mod tests {
     fn strips_show_each_frames_color() {
         let rows: Vec<FrameRow> =
             (0..100).map(|k| row(if k == 40 { Outcome::FnOnly } else { Outcome::Correct }, 0)).collect();
-        let img = plot(&[report(rows)]);
+        let runs = [report(rows)];
+        let img = plot(&runs);
         let cell_w = (TARGET_W / 100).clamp(1, 6) as u32;
-        let line_h = GLYPH_H * TEXT_SCALE + 6;
-        let strip_y = MARGIN + 3 * line_h + 8 + line_h + STRIP_H / 2;
-        assert_eq!(img.get_pixel(MARGIN + 40 * cell_w + 1, strip_y), &outcome_color(Outcome::FnOnly));
-        assert_eq!(img.get_pixel(MARGIN + 39 * cell_w + 1, strip_y), &outcome_color(Outcome::Correct));
-        assert!(img.width() >= MARGIN * 2 + 100 * cell_w);
+        let plot_x = MARGIN + text_width("tracker/all", TEXT_SCALE) + COL_GAP;
+        let (places, height) = layout(&blocks(&runs));
+        assert_eq!(img.height(), height);
+        let strip_y = places[0].rows_y[0] + STRIP_H / 2;
+        assert_eq!(img.get_pixel(plot_x + 40 * cell_w + 1, strip_y), &outcome_color(Outcome::FnOnly));
+        assert_eq!(img.get_pixel(plot_x + 39 * cell_w + 1, strip_y), &outcome_color(Outcome::Correct));
+        assert!(img.width() >= plot_x + 100 * cell_w);
         // Long runs are folded into at most MAX_PLOT_COLUMNS columns.
         let long: Vec<FrameRow> = (0..5000).map(|_| row(Outcome::Correct, 0)).collect();
-        assert!(plot(&[report(long)]).width() < 2000);
+        let max_w = plot_x + MAX_PLOT_COLUMNS as u32 + COL_GAP + text_width(FIGURES_HEAD, TEXT_SCALE) + MARGIN;
+        assert!(plot(&[report(long)]).width() <= max_w);
+    }
+
+    /// The ablation's shape: 6 sources x 9 variants, interleaved as the
+    /// runner may emit them. One block per source, in order of first
+    /// appearance; every row of a block has frame k at the same x, so a
+    /// frame every variant fails makes a vertical band; a screen or two high.
+    #[test]
+    fn ablation_runs_make_one_aligned_block_per_source() {
+        let variants: Vec<(Mode, FeatureSet)> = std::iter::once((Mode::Static, FeatureSet::All))
+            .chain(
+                [Mode::Paper, Mode::Tracker]
+                    .into_iter()
+                    .flat_map(|m| [FeatureSet::Rgb, FeatureSet::Hsv, FeatureSet::Lab, FeatureSet::All].map(|f| (m, f))),
+            )
+            .collect();
+        let sources = ["a", "b", "c", "d", "e", "f"];
+        let mut runs = Vec::new();
+        for (mode, features) in &variants {
+            for s in sources {
+                let rows: Vec<FrameRow> =
+                    (0..400).map(|k| row(if k == 123 { Outcome::FpFn } else { Outcome::Correct }, 0)).collect();
+                runs.push(report_of(s, *mode, *features, rows));
+            }
+        }
+        let bs = blocks(&runs);
+        assert_eq!(bs.iter().map(|b| b.source).collect::<Vec<_>>(), sources);
+        assert!(bs.iter().all(|b| b.runs.len() == 9));
+        let (places, height) = layout(&bs);
+        // Mode gaps: static | paper x4 | ours x4.
+        let rows_y = &places[2].rows_y;
+        assert_eq!(rows_y[1] - rows_y[0], ROW_H + ROW_GAP + MODE_GAP);
+        assert_eq!(rows_y[2] - rows_y[1], ROW_H + ROW_GAP);
+        assert_eq!(rows_y[5] - rows_y[4], ROW_H + ROW_GAP + MODE_GAP);
+        assert!(height < 1900, "{height} px high");
+        let img = plot(&runs);
+        let label_w = variants.iter().map(|(m, f)| text_width(&format!("{}/{}", m.name(), f.name()), TEXT_SCALE));
+        let plot_x = MARGIN + label_w.max().unwrap_or(0) + COL_GAP;
+        let cell_w = (TARGET_W / 400) as u32;
+        for &y in rows_y {
+            assert_eq!(img.get_pixel(plot_x + 123 * cell_w, y + 1), &outcome_color(Outcome::FpFn));
+            assert_eq!(img.get_pixel(plot_x + 122 * cell_w, y + 1), &outcome_color(Outcome::Correct));
+        }
     }
 }

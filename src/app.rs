@@ -1,14 +1,15 @@
-//! Assembling the proxy: for every camera an ingest task, a queue, a mask
-//! worker and a publisher; one HTTP server in front of all of them.
+//! Assembling the proxy: for every camera an ingest task, a queue, its mask
+//! state and a publisher; one pool of mask threads shared by all cameras;
+//! one HTTP server in front of all of them.
 //!
 //! ```text
-//! run_camera (tokio task) ─push─► FrameQueue ─► Worker (thread) ─► Publisher ─► serve::router
-//!        │ IngestObserver                              │ LocatorSlot
+//! run_camera (tokio task) ─Inbox─► FrameQueue ─► MaskPool (N threads) ─► Publisher ─► serve::router
+//!        │ IngestObserver                          │ Worker: LocatorSlot
 //!        └──────────────► CameraStatus, CameraMetrics ◄┘ (detector + tracker)
 //! ```
 //!
 //! Shutdown: the token is cancelled (SIGINT/SIGTERM), stream bodies end,
-//! the server drains, ingest tasks stop, queues close, worker threads join.
+//! the server drains, ingest tasks stop, queues close, mask threads join.
 
 use crate::codec::JpegCodec;
 use crate::config::{CameraConfig, Config, ServerConfig};
@@ -17,7 +18,7 @@ use crate::ingest::{
     self, BackoffPolicy, CameraSource, DisconnectReason, DropReason, FrameSink, IngestObserver, MultipartCaps,
 };
 use crate::metrics::{CameraMetrics, Metrics};
-use crate::pipeline::{self, CameraStatus, FaceLocator, FrameQueue, LocatorSlot, MarkerLocator, Worker};
+use crate::pipeline::{self, CameraStatus, FaceLocator, Inbox, LocatorSlot, MarkerLocator, MaskPool, Worker};
 use crate::serve::{self, AppState, CameraEntry, ListenOptions};
 use crate::vision::{EtaTable, Model};
 use std::collections::HashMap;
@@ -36,8 +37,8 @@ pub enum StartError {
     Model { camera: String, source: crate::vision::ModelError },
     #[error("camera {camera}: {message}")]
     Locator { camera: String, message: String },
-    #[error("camera {camera}: could not start its mask thread: {source}")]
-    Thread { camera: String, source: std::io::Error },
+    #[error("could not start the mask threads: {source}")]
+    Threads { source: std::io::Error },
 }
 
 /// Loads every camera's model and builds its locator. Cameras that use the
@@ -72,14 +73,14 @@ pub fn build_locators(config: &Config) -> Result<Vec<(String, MarkerLocator)>, S
 /// A camera's frames go into its queue; a full queue drops the oldest.
 #[derive(Debug)]
 struct QueueSink {
-    queue: Arc<FrameQueue>,
+    inbox: Inbox,
     metrics: CameraMetrics,
 }
 
 impl FrameSink for QueueSink {
     fn push(&self, frame: Frame) {
         self.metrics.frame_received();
-        if self.queue.push(frame) {
+        if self.inbox.push(frame) {
             self.metrics.frame_dropped("queue_full");
         }
     }
@@ -116,12 +117,10 @@ impl IngestObserver for StatusObserver {
     }
 }
 
-/// One running camera.
+/// One running camera's ingest task.
 #[derive(Debug)]
 struct RunningCamera {
     id: String,
-    queue: Arc<FrameQueue>,
-    worker: Option<std::thread::JoinHandle<()>>,
     ingest: Option<tokio::task::JoinHandle<()>>,
 }
 
@@ -130,6 +129,7 @@ struct RunningCamera {
 pub struct Proxy {
     state: Arc<AppState>,
     cameras: Vec<RunningCamera>,
+    pool: Option<MaskPool>,
     slots: HashMap<String, LocatorSlot>,
     server: ServerConfig,
     shutdown: CancellationToken,
@@ -149,7 +149,8 @@ pub fn camera_source(cam: &CameraConfig) -> CameraSource {
 }
 
 impl Proxy {
-    /// Starts ingest and a mask worker for every camera (inside a tokio
+    /// Starts ingest for every camera and the pool of mask threads
+    /// (`server.mask_workers` of them) shared by all cameras (inside a tokio
     /// runtime). `locators` gives each camera id its locator; a camera
     /// without one sends privacy holds (reason `no_model`) until one is
     /// installed with [`Proxy::install_locator`] (the demo trains its model
@@ -162,34 +163,24 @@ impl Proxy {
         shutdown: CancellationToken,
     ) -> Result<Self, StartError> {
         let mut entries = Vec::new();
-        let mut cameras = Vec::new();
+        let mut workers = Vec::new();
         let mut slots = HashMap::new();
         for cam in &config.cameras {
             let cm = metrics.camera(&cam.id);
             cm.set_upstream_up(false);
             let status = Arc::new(CameraStatus::default());
-            let queue = Arc::new(FrameQueue::new(cam.pipeline.queue_frames));
             let (publisher, frames) = pipeline::publish::channel();
             let slot: LocatorSlot = Arc::new(Mutex::new(locators.remove(&cam.id)));
             slots.insert(cam.id.clone(), Arc::clone(&slot));
-            let worker = Worker {
+            workers.push(Worker {
                 camera_id: cam.id.clone(),
                 config: cam.pipeline.clone(),
                 codec,
-                queue: Arc::clone(&queue),
                 locator: slot,
                 publisher,
                 status: Arc::clone(&status),
                 metrics: cm.clone(),
-            }
-            .spawn()
-            .map_err(|source| StartError::Thread { camera: cam.id.clone(), source })?;
-            let sink = Arc::new(QueueSink { queue: Arc::clone(&queue), metrics: cm.clone() });
-            let observer = Arc::new(StatusObserver { status: Arc::clone(&status), metrics: cm.clone() });
-            let id = cam.id.clone();
-            let source = camera_source(cam);
-            let token = shutdown.clone();
-            let ingest = tokio::spawn(async move { ingest::run_camera(&id, source, sink, observer, token).await });
+            });
             entries.push(Arc::new(CameraEntry {
                 id: cam.id.clone(),
                 frames,
@@ -197,7 +188,20 @@ impl Proxy {
                 metrics: cm,
                 slots: Arc::new(Semaphore::new(config.server.max_viewers_per_camera)),
             }));
-            cameras.push(RunningCamera { id: cam.id.clone(), queue, worker: Some(worker), ingest: Some(ingest) });
+        }
+        let pool =
+            MaskPool::start(config.server.mask_workers, workers).map_err(|source| StartError::Threads { source })?;
+        tracing::info!(threads = pool.threads(), cameras = config.cameras.len(), "mask threads started");
+        let mut cameras = Vec::new();
+        for ((cam, entry), inbox) in config.cameras.iter().zip(&entries).zip(pool.inboxes()) {
+            let sink = Arc::new(QueueSink { inbox, metrics: entry.metrics.clone() });
+            let observer =
+                Arc::new(StatusObserver { status: Arc::clone(&entry.status), metrics: entry.metrics.clone() });
+            let id = cam.id.clone();
+            let source = camera_source(cam);
+            let token = shutdown.clone();
+            let ingest = tokio::spawn(async move { ingest::run_camera(&id, source, sink, observer, token).await });
+            cameras.push(RunningCamera { id: cam.id.clone(), ingest: Some(ingest) });
         }
         let state = Arc::new(AppState {
             cameras: entries,
@@ -208,7 +212,7 @@ impl Proxy {
             shutdown: shutdown.clone(),
             stalls: Arc::new(AtomicU64::new(0)),
         });
-        Ok(Self { state, cameras, slots, server: config.server.clone(), shutdown })
+        Ok(Self { state, cameras, pool: Some(pool), slots, server: config.server.clone(), shutdown })
     }
 
     /// The router state (for tests and for serving on another listener).
@@ -239,7 +243,7 @@ impl Proxy {
         self.stop().await;
     }
 
-    /// Stops ingest and the workers (the shutdown token must be cancelled).
+    /// Stops ingest, then the mask threads (the shutdown token must be cancelled).
     async fn stop(&mut self) {
         self.shutdown.cancel();
         for cam in &mut self.cameras {
@@ -248,15 +252,11 @@ impl Proxy {
                     tracing::warn!(camera = %cam.id, "ingest did not stop within 5 s");
                 }
             }
-            cam.queue.close();
         }
-        let workers: Vec<_> = self.cameras.iter_mut().filter_map(|c| c.worker.take()).collect();
-        let _ = tokio::task::spawn_blocking(move || {
-            for w in workers {
-                let _ = w.join();
-            }
-        })
-        .await;
+        if let Some(pool) = self.pool.take() {
+            // Closes the queues; each thread finishes its frame and exits.
+            let _ = tokio::task::spawn_blocking(move || pool.join()).await;
+        }
     }
 }
 

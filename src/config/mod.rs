@@ -33,6 +33,14 @@ pub const DEFAULT_READ_IDLE_TIMEOUT_MS: u64 = 10_000;
 pub const DEFAULT_BACKOFF_INITIAL_MS: u64 = 500;
 /// Default `backoff_max_ms`.
 pub const DEFAULT_BACKOFF_MAX_MS: u64 = 30_000;
+/// Most mask threads `server.mask_workers` may ask for.
+pub const MAX_MASK_WORKERS: usize = 64;
+
+/// The default `server.mask_workers`: one mask thread per core this process
+/// may use, so a frame is masked in about its CPU time (docs/benchmarks.md).
+pub fn default_mask_workers() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get()).min(MAX_MASK_WORKERS)
+}
 
 /// A config problem: which key, and why.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -124,6 +132,9 @@ pub struct ServerConfig {
     pub ready_max_frame_age: Duration,
     /// How long shutdown waits for connections to finish.
     pub shutdown_grace: Duration,
+    /// Threads masking frames, shared by all cameras (`0` in the file is
+    /// resolved to [`default_mask_workers`]).
+    pub mask_workers: usize,
 }
 
 #[derive(Debug, Clone)]
@@ -218,6 +229,7 @@ impl Config {
             viewer_stall_timeout: Duration::from_millis(defaults.viewer_stall_timeout_ms),
             ready_max_frame_age: Duration::from_millis(defaults.ready_max_frame_age_ms),
             shutdown_grace: Duration::from_millis(defaults.shutdown_grace_ms),
+            mask_workers: default_mask_workers(),
         };
         let camera = CameraConfig {
             id: "demo".into(),
@@ -282,6 +294,16 @@ fn validate(raw: RawConfig, base_dir: &Path, env: &dyn Fn(&str) -> Option<String
     let positive = |key: &str, v: u64| {
         if v == 0 { Err(ConfigError::new(format!("server.{key}"), "must be greater than 0")) } else { Ok(v) }
     };
+    let mask_workers = match s.mask_workers {
+        0 => default_mask_workers(),
+        n if n <= MAX_MASK_WORKERS => n,
+        n => {
+            return Err(ConfigError::new(
+                "server.mask_workers",
+                format!("must be in 0..={MAX_MASK_WORKERS} (0 = one per core), got {n}"),
+            ));
+        }
+    };
     if s.max_viewers == 0 || s.max_viewers_per_camera == 0 {
         return Err(ConfigError::new(
             "server.max_viewers",
@@ -300,6 +322,7 @@ fn validate(raw: RawConfig, base_dir: &Path, env: &dyn Fn(&str) -> Option<String
             )?),
             ready_max_frame_age: Duration::from_millis(positive("ready_max_frame_age_ms", s.ready_max_frame_age_ms)?),
             shutdown_grace: Duration::from_millis(s.shutdown_grace_ms),
+            mask_workers,
         },
         cameras,
     })

@@ -30,6 +30,8 @@ pub struct RawServer {
     pub viewer_stall_timeout_ms: u64,
     pub ready_max_frame_age_ms: u64,
     pub shutdown_grace_ms: u64,
+    /// 0 = one per available core.
+    pub mask_workers: usize,
 }
 
 impl Default for RawServer {
@@ -42,6 +44,7 @@ impl Default for RawServer {
             viewer_stall_timeout_ms: 10_000,
             ready_max_frame_age_ms: 3_000,
             shutdown_grace_ms: 5_000,
+            mask_workers: 0,
         }
     }
 }

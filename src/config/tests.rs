@@ -51,6 +51,7 @@ fn documented_example_parses_to_the_defaults() {
     assert_eq!(cfg.server.viewer_stall_timeout, minimal.server.viewer_stall_timeout);
     assert_eq!(cfg.server.ready_max_frame_age, minimal.server.ready_max_frame_age);
     assert_eq!(cfg.server.shutdown_grace, minimal.server.shutdown_grace);
+    assert_eq!(cfg.server.mask_workers, minimal.server.mask_workers);
     assert_eq!(a.params, Params::default());
 }
 
@@ -92,6 +93,19 @@ fn minimal_config_gets_defaults() {
     assert_eq!(cam.pipeline.on_failure, FailurePolicy::Hold);
     assert_eq!(cam.face, MarkerPreset::Hat.mapping());
     assert!(cam.credentials.is_none());
+}
+
+#[test]
+fn mask_workers_default_to_one_per_core() {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    assert_eq!(parse(MINIMAL).unwrap().server.mask_workers, cores.min(MAX_MASK_WORKERS));
+    let with = |v: &str| format!("[server]\nmask_workers = {v}\n{MINIMAL}");
+    assert_eq!(parse(&with("0")).unwrap().server.mask_workers, cores.min(MAX_MASK_WORKERS));
+    assert_eq!(parse(&with("3")).unwrap().server.mask_workers, 3);
+    let e = invalid(&with("65"));
+    assert_eq!(e.key, "server.mask_workers");
+    assert!(e.reason.contains("0..=64"), "{}", e.reason);
+    assert!(matches!(parse(&with("-1")), Err(FromTomlError::Syntax(_))));
 }
 
 #[test]

@@ -1,13 +1,15 @@
 //! Per-camera processing between ingest and the viewers.
 //!
 //! ```text
-//! ingest ─push─► FrameQueue (drop-oldest) ─► Worker thread ─► Publisher ─► viewers
-//!                                            decode, locate faces,
-//!                                            mask, encode (fail closed)
+//! ingest ─Inbox::push─► FrameQueue (drop-oldest) ─► MaskPool: N threads take ─► Publisher ─► viewers
+//!                       one per camera                the cameras in turns;
+//!                                                     Worker::step decodes, locates
+//!                                                     faces, masks, encodes (fail closed)
 //! ```
 
 pub mod chroma;
 mod locator;
+pub mod pool;
 pub mod publish;
 pub mod queue;
 pub mod status;
@@ -17,6 +19,7 @@ mod worker;
 mod tests;
 
 pub use locator::{LocatorError, MarkerLocator};
+pub use pool::{Inbox, MaskPool};
 pub use publish::{Published, Publisher, Subscriber};
 pub use queue::FrameQueue;
 pub use status::{CameraStatus, StatusSnapshot};

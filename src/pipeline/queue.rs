@@ -1,12 +1,15 @@
-//! The bounded queue between ingest (async) and a camera's CPU worker
-//! (a plain thread). When the worker falls behind, the oldest frame is
-//! dropped: viewers want the newest picture, and the tracker copes with
-//! gaps because it uses the real time between frames (paper eq. 13).
+//! The bounded queue between ingest (async) and the mask pool (plain
+//! threads). When masking falls behind, the oldest frame is dropped: viewers
+//! want the newest picture, and the tracker copes with gaps because it uses
+//! the real time between frames (paper eq. 13).
+//!
+//! The queue never blocks. Waking a mask thread is the pool's job
+//! ([`super::pool::Inbox::push`]), so a camera with a frame waiting takes its
+//! turn in the pool's round-robin.
 
 use crate::frame::Frame;
 use std::collections::VecDeque;
-use std::sync::{Condvar, Mutex, MutexGuard};
-use std::time::Duration;
+use std::sync::{Mutex, MutexGuard};
 
 #[derive(Debug)]
 struct State {
@@ -20,17 +23,6 @@ struct State {
 pub struct FrameQueue {
     capacity: usize,
     state: Mutex<State>,
-    ready: Condvar,
-}
-
-/// What [`FrameQueue::pop`] returns.
-#[derive(Debug)]
-pub enum Popped {
-    Frame(Frame),
-    /// Nothing arrived within the wait.
-    TimedOut,
-    /// The queue is closed and empty.
-    Closed,
 }
 
 impl FrameQueue {
@@ -39,7 +31,6 @@ impl FrameQueue {
         Self {
             capacity,
             state: Mutex::new(State { frames: VecDeque::with_capacity(capacity), closed: false, dropped: 0 }),
-            ready: Condvar::new(),
         }
     }
 
@@ -63,37 +54,24 @@ impl FrameQueue {
             false
         };
         s.frames.push_back(frame);
-        drop(s);
-        self.ready.notify_one();
         dropped
     }
 
-    /// Waits up to `wait` for the oldest frame.
-    pub fn pop(&self, wait: Duration) -> Popped {
-        let mut s = self.lock();
-        loop {
-            if let Some(f) = s.frames.pop_front() {
-                return Popped::Frame(f);
-            }
-            if s.closed {
-                return Popped::Closed;
-            }
-            let (guard, timeout) = self.ready.wait_timeout(s, wait).unwrap_or_else(|p| p.into_inner());
-            s = guard;
-            if timeout.timed_out() && s.frames.is_empty() {
-                return if s.closed { Popped::Closed } else { Popped::TimedOut };
-            }
-        }
+    /// The oldest frame, if any.
+    pub fn pop(&self) -> Option<Frame> {
+        self.lock().frames.pop_front()
     }
 
-    /// Stops accepting frames and wakes the worker. Frames already queued
-    /// are discarded: during shutdown nobody will see them.
+    /// Stops accepting frames. Frames already queued are discarded: during
+    /// shutdown nobody will see them.
     pub fn close(&self) {
         let mut s = self.lock();
         s.closed = true;
         s.frames.clear();
-        drop(s);
-        self.ready.notify_all();
+    }
+
+    pub fn is_closed(&self) -> bool {
+        self.lock().closed
     }
 
     /// Frames dropped because the queue was full, since creation.
@@ -114,7 +92,6 @@ impl FrameQueue {
 mod tests {
     use super::*;
     use bytes::Bytes;
-    use std::sync::Arc;
     use std::time::Instant;
 
     fn frame(seq: u64) -> Frame {
@@ -128,38 +105,20 @@ mod tests {
         assert!(!q.push(frame(2)));
         assert!(q.push(frame(3)));
         assert_eq!(q.dropped(), 1);
-        let seqs: Vec<u64> = (0..2)
-            .map(|_| match q.pop(Duration::ZERO) {
-                Popped::Frame(f) => f.seq,
-                other => panic!("{other:?}"),
-            })
-            .collect();
+        let seqs: Vec<u64> = std::iter::from_fn(|| q.pop()).map(|f| f.seq).collect();
         assert_eq!(seqs, vec![2, 3]);
-        assert!(matches!(q.pop(Duration::from_millis(1)), Popped::TimedOut));
+        assert!(q.pop().is_none());
     }
 
     #[test]
-    fn close_wakes_a_waiting_worker() {
-        let q = Arc::new(FrameQueue::new(2));
-        let q2 = Arc::clone(&q);
-        let worker = std::thread::spawn(move || matches!(q2.pop(Duration::from_secs(30)), Popped::Closed));
-        std::thread::sleep(Duration::from_millis(20));
+    fn close_discards_and_refuses_frames() {
+        let q = FrameQueue::new(4);
+        q.push(frame(1));
+        q.push(frame(2));
         q.close();
-        assert!(worker.join().unwrap());
+        assert!(q.is_closed() && q.is_empty());
         assert!(!q.push(frame(9)), "closed queue takes nothing");
-        assert!(q.is_empty());
-    }
-
-    #[test]
-    fn push_wakes_a_waiting_worker() {
-        let q = Arc::new(FrameQueue::new(1));
-        let q2 = Arc::clone(&q);
-        let worker = std::thread::spawn(move || match q2.pop(Duration::from_secs(30)) {
-            Popped::Frame(f) => f.seq,
-            _ => 0,
-        });
-        std::thread::sleep(Duration::from_millis(20));
-        q.push(frame(5));
-        assert_eq!(worker.join().unwrap(), 5);
+        assert!(q.pop().is_none());
+        assert_eq!(q.dropped(), 0, "discarding at close is not a queue_full drop");
     }
 }

@@ -60,7 +60,6 @@ fn rig(locator: Option<FixedLocator>, on_failure: FailurePolicy) -> Rig {
         camera_id: "test".into(),
         config: PipelineConfig { on_failure, ..PipelineConfig::default() },
         codec: default_codec(),
-        queue: Arc::new(FrameQueue::new(2)),
         locator: slot,
         publisher,
         status: Arc::new(CameraStatus::default()),
@@ -72,9 +71,7 @@ fn rig(locator: Option<FixedLocator>, on_failure: FailurePolicy) -> Rig {
 impl Rig {
     fn feed(&mut self, f: Frame) -> Option<Arc<Published>> {
         let before = self.sub.latest().map(|p| p.index);
-        let (seq, at) = (f.seq, f.captured_at);
-        let outcome = self.worker.process(f, &mut self.state);
-        self.worker.publish(outcome, seq, at, &mut self.state);
+        self.worker.step(f, &mut self.state);
         let after = self.sub.latest();
         if after.as_ref().map(|p| p.index) == before { None } else { after }
     }
@@ -191,4 +188,45 @@ fn reconnect_and_size_change_reset_the_tracker_and_dt() {
     let dts = dts.lock().unwrap().clone();
     assert!(dts[0].is_none() && dts[1].is_some() && dts[2].is_none() && dts[3].is_none(), "{dts:?}");
     assert_eq!(*resets.lock().unwrap(), 3, "first frame, reconnect and size change");
+}
+
+/// The default codec, except that it panics decoding [`PANIC_JPEG`].
+#[derive(Debug)]
+struct PanickyDecoder;
+
+const PANIC_JPEG: &[u8] = b"\xFF\xD8panic";
+
+impl crate::codec::JpegCodec for PanickyDecoder {
+    fn name(&self) -> &'static str {
+        "panicky"
+    }
+    fn decode(&self, jpeg: &[u8], limits: &DecodeLimits) -> Result<crate::codec::Decoded, crate::codec::CodecError> {
+        assert!(jpeg != PANIC_JPEG, "injected decoder fault");
+        default_codec().decode(jpeg, limits)
+    }
+    fn encode(&self, image: &RgbImage, quality: u8) -> Result<Vec<u8>, crate::codec::CodecError> {
+        default_codec().encode(image, quality)
+    }
+}
+
+#[test]
+fn panic_outside_the_locator_is_a_hold_and_resets_the_tracker() {
+    static PANICKY: PanickyDecoder = PanickyDecoder;
+    let resets = Arc::new(Mutex::new(0));
+    let dts = Arc::new(Mutex::new(Vec::new()));
+    let loc = FixedLocator { panic_next: false, resets: Arc::clone(&resets), dts: Arc::clone(&dts) };
+    let mut r = rig(Some(loc), FailurePolicy::Hold);
+    r.worker.codec = &PANICKY;
+    let jpeg = jpeg_of(&colorful(64, 48));
+    r.feed(frame(1, 0, jpeg.clone())).unwrap();
+    r.feed(frame(2, 0, jpeg.clone())).unwrap();
+    let p = r.feed(frame(3, 0, Bytes::from_static(PANIC_JPEG))).expect("a hold frame is published");
+    assert_eq!(p.frame.content(), FrameContent::PrivacyHold(HoldReason::Panic));
+    assert_eq!(decoded(&p).dimensions(), (64, 48));
+    assert!(r.metrics.encode().contains("reason=\"panic\"} 1"));
+    let resets_before = *resets.lock().unwrap();
+    let p = r.feed(frame(4, 0, jpeg)).unwrap();
+    assert_eq!(p.frame.content(), FrameContent::Masked { ellipses: 1 }, "recovers on the next frame");
+    assert_eq!(*resets.lock().unwrap(), resets_before + 1, "tracker reset after the panic");
+    assert_eq!(dts.lock().unwrap().last(), Some(&None), "no time step across a reset");
 }

@@ -1,19 +1,21 @@
-//! One camera's CPU loop: decode → locate faces (detect + track) → mask →
-//! encode → publish, on its own thread.
+//! One camera's mask step: decode → locate faces (detect + track) → mask →
+//! encode → publish, for one frame, run by a thread of the [`MaskPool`].
 //!
-//! The loop is sequential because the tracker's state depends on the
-//! previous frame; the work inside a frame (blur, classification, JPEG) is
-//! data-parallel on rayon's shared pool. It runs on a plain thread, so rayon
-//! is never entered from a tokio worker.
+//! A camera's frames go through here one at a time and in order, because
+//! the tracker's state depends on the previous frame (the pool never gives
+//! one camera to two threads at once). The work inside a frame (blur,
+//! classification) is data-parallel on rayon's shared pool; the pool's
+//! threads are plain threads, so rayon is never entered from a tokio worker.
 //!
 //! Fail closed: every way a frame can fail to be masked (corrupt JPEG,
 //! panic, deadline, no model, no chroma, encode error) ends in
 //! [`Outcome::Failed`], which publishes a blank privacy hold frame or
 //! nothing. There is no code path from a camera frame's bytes to the
 //! publisher except through [`MaskedImage::paint`].
+//!
+//! [`MaskPool`]: super::MaskPool
 
 use super::publish::Publisher;
-use super::queue::{FrameQueue, Popped};
 use super::status::CameraStatus;
 use super::{LocatorSlot, chroma};
 use crate::codec::{CodecError, JpegCodec};
@@ -23,7 +25,7 @@ use crate::masking::{HoldReason, MaskedFrame, MaskedImage};
 use crate::metrics::{CameraMetrics, Stage};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// What became of one camera frame.
 #[derive(Debug)]
@@ -36,13 +38,14 @@ pub enum Outcome {
     },
 }
 
-/// Everything a camera's worker needs.
+/// Everything needed to mask one camera's frames. Its frame queue belongs
+/// to the pool ([`super::MaskPool::start`] makes one of
+/// `config.queue_frames`).
 #[derive(Debug)]
 pub struct Worker {
     pub camera_id: String,
     pub config: PipelineConfig,
     pub codec: &'static dyn JpegCodec,
-    pub queue: Arc<FrameQueue>,
     pub locator: LocatorSlot,
     pub publisher: Publisher,
     pub status: Arc<CameraStatus>,
@@ -59,31 +62,28 @@ pub(super) struct LoopState {
 }
 
 impl Worker {
-    /// Runs the loop on a new thread until the queue is closed.
-    pub fn spawn(self) -> std::io::Result<std::thread::JoinHandle<()>> {
-        std::thread::Builder::new().name(format!("mask-{}", self.camera_id)).spawn(move || self.run())
-    }
-
-    fn run(mut self) {
-        let span = tracing::info_span!("camera", camera = %self.camera_id);
-        let _enter = span.enter();
-        let mut state = LoopState::default();
-        loop {
-            let frame = match self.queue.pop(Duration::from_millis(500)) {
-                Popped::Frame(f) => f,
-                Popped::TimedOut => continue,
-                Popped::Closed => break,
-            };
-            let seq = frame.seq;
-            let captured_at = frame.captured_at;
-            let outcome = self.process(frame, &mut state);
-            self.publish(outcome, seq, captured_at, &mut state);
+    /// Masks `frame` and publishes the result. Never unwinds: a panic
+    /// outside the guarded locator and encoder (say, in a decoder) is a
+    /// privacy hold too, and the next frame starts the tracker afresh.
+    pub(super) fn step(&mut self, frame: Frame, state: &mut LoopState) {
+        let (seq, captured_at) = (frame.seq, frame.captured_at);
+        let outcome = match catch_unwind(AssertUnwindSafe(|| self.process(frame, state))) {
+            Ok(outcome) => outcome,
+            Err(_) => {
+                tracing::error!(seq, "mask step panicked; frame held and tracker reset");
+                // A different connection id makes the next frame reset the tracker.
+                state.connection = None;
+                Outcome::Failed { reason: HoldReason::Panic, size: state.size }
+            }
+        };
+        if catch_unwind(AssertUnwindSafe(|| self.publish(outcome, seq, captured_at, state))).is_err() {
+            tracing::error!(seq, "publishing a frame panicked; nothing sent for it");
+            state.cached_hold = None;
         }
-        tracing::debug!("mask worker stopped");
     }
 
     /// Masks one frame.
-    pub(super) fn process(&self, frame: Frame, state: &mut LoopState) -> Outcome {
+    fn process(&self, frame: Frame, state: &mut LoopState) -> Outcome {
         let started = Instant::now();
         let deadline = frame.captured_at + self.config.deadline;
         self.metrics.stage(Stage::Queue, started.saturating_duration_since(frame.captured_at).as_secs_f64());
@@ -168,7 +168,7 @@ impl Worker {
         }
     }
 
-    pub(super) fn publish(&mut self, outcome: Outcome, seq: u64, captured_at: Instant, state: &mut LoopState) {
+    fn publish(&mut self, outcome: Outcome, seq: u64, captured_at: Instant, state: &mut LoopState) {
         match outcome {
             Outcome::Masked(frame) => {
                 self.publisher.publish(frame);

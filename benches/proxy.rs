@@ -6,12 +6,14 @@
 //! the part with `X-Frame-Seq: i` (p50, p99).
 //!
 //! `cargo bench --bench proxy` (release). Optional arguments: the camera
-//! counts, e.g. `cargo bench --bench proxy -- 1 10`, and
-//! `--queue-frames N` to override the pipeline's queue length (default 2).
+//! counts, e.g. `cargo bench --bench proxy -- 1 10`, `--queue-frames N` to
+//! override the pipeline's queue length (default 2) and `--mask-workers N`
+//! the number of mask threads (default one per core). `RAYON_NUM_THREADS`
+//! sizes rayon's pool as usual.
 //!
 //! Cameras and viewers run on their own one-thread tokio runtime; the proxy
-//! gets a runtime like `respectful serve`'s, plus one mask thread per
-//! camera and rayon's pool, all on the same cores.
+//! gets a runtime like `respectful serve`'s, plus its pool of mask threads
+//! and rayon's pool, all on the same cores.
 
 use bytes::{Buf, Bytes, BytesMut};
 use futures_util::StreamExt;
@@ -169,9 +171,16 @@ struct Outcome {
     cores_used: f64,
 }
 
+/// Overrides of the defaults.
+#[derive(Clone, Copy)]
+struct Options {
+    queue_frames: Option<usize>,
+    mask_workers: Option<usize>,
+}
+
 fn run(
     n: usize,
-    queue_frames: Option<usize>,
+    options: Options,
     table: &Arc<EtaTable>,
     clip: &Arc<Vec<Bytes>>,
     harness: &tokio::runtime::Runtime,
@@ -192,8 +201,11 @@ fn run(
     let first = reqwest::Url::parse(&urls[0]).expect("url");
     let mut config = Config::for_demo("127.0.0.1:0".parse().expect("addr"), first);
     let mut template = config.cameras.remove(0);
-    if let Some(q) = queue_frames {
+    if let Some(q) = options.queue_frames {
         template.pipeline.queue_frames = q;
+    }
+    if let Some(w) = options.mask_workers {
+        config.server.mask_workers = w;
     }
     config.server.max_viewers = n.max(64);
     for (i, url) in urls.iter().enumerate() {
@@ -292,12 +304,12 @@ fn run(
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let queue_frames: Option<usize> =
-        args.iter().position(|a| a == "--queue-frames").and_then(|i| args.get(i + 1)?.parse().ok());
+    let flag = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)?.parse().ok());
+    let options = Options { queue_frames: flag("--queue-frames"), mask_workers: flag("--mask-workers") };
     let counts: Vec<usize> = args
         .iter()
         .enumerate()
-        .filter(|(i, _)| *i == 0 || args[i - 1] != "--queue-frames")
+        .filter(|(i, _)| *i == 0 || !args[i - 1].starts_with("--"))
         .filter_map(|(_, a)| a.parse().ok())
         .collect();
     let counts = if counts.is_empty() { vec![1, 10, 40] } else { counts };
@@ -322,16 +334,20 @@ fn main() {
     );
     println!(
         "each camera sends at 10 fps; {:.0} s warm-up, then a {:.0} s window; rates are frames/s over the window; \
-         queue_frames {}",
+         queue_frames {}, mask_workers {}, rayon threads {}",
         WARMUP.as_secs_f64(),
         WINDOW.as_secs_f64(),
-        queue_frames.map_or("2 (default)".to_string(), |q| q.to_string())
+        options.queue_frames.map_or("2 (default)".to_string(), |q| q.to_string()),
+        options
+            .mask_workers
+            .map_or(format!("{} (default)", respectful::config::default_mask_workers()), |w| w.to_string()),
+        rayon::current_num_threads()
     );
     let clip = Arc::new(clip);
     let harness = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().expect("rt");
     let mut rows = Vec::new();
     for n in counts {
-        let o = run(n, queue_frames, &table, &clip, &harness);
+        let o = run(n, options, &table, &clip, &harness);
         println!("  done: {n} camera(s), load average {}", loadavg());
         rows.push(o);
     }

@@ -2,6 +2,7 @@
 //! synthetic suite or on annotated footage; a table on stdout, optional
 //! JSON and PNG plot; `--ablation` for the shape of Table 2.
 
+use super::camera_config::CameraConfigArgs;
 use crate::codec::write_image_file;
 use crate::eval::model::{PreparedModel, load_model};
 use crate::eval::run::{Footage, Progress, run_footage, run_scenario};
@@ -30,8 +31,9 @@ pub struct EvalArgs {
     /// Every scenario of the standard suite (all but `demo`).
     #[arg(long, conflicts_with = "scenario")]
     suite: bool,
-    /// Annotated footage instead: a directory of JPEG/PNG frames (needs --truth and --model).
-    #[arg(long, value_name = "DIR", requires_all = ["truth", "model"], conflicts_with_all = ["scenario", "suite", "ablation"])]
+    /// Annotated footage instead: a directory of JPEG/PNG frames (needs
+    /// --truth, and --model or --config).
+    #[arg(long, value_name = "DIR", requires = "truth", conflicts_with_all = ["scenario", "suite", "ablation"])]
     frames: Option<PathBuf>,
     /// The footage's truth, JSON Lines (docs/truth-format.md).
     #[arg(long, value_name = "FILE.jsonl", requires = "frames")]
@@ -39,13 +41,20 @@ pub struct EvalArgs {
     /// The footage's frame rate; the tracker moves by 1/fps per frame.
     #[arg(long, default_value_t = 10.0, requires = "frames")]
     fps: f32,
-    /// The footage's marker kind (where the face is relative to the marker).
-    #[arg(long, value_enum, default_value_t = MarkerPreset::Hat, requires = "frames")]
-    marker: MarkerPreset,
+    /// The footage's marker kind (where the face is relative to the marker)
+    /// [default: hat, or with --config the camera's face mapping].
+    #[arg(long, value_enum, requires = "frames")]
+    marker: Option<MarkerPreset>,
     /// Marker model written by `respectful train` (default for scenarios:
-    /// train one on the scenario's training clip).
+    /// train one on the scenario's training clip; for footage with
+    /// --config: the camera's model).
     #[arg(long, value_name = "model.json")]
     model: Option<PathBuf>,
+    /// With --config, the static detector and our tracker run the camera's
+    /// detector and tracker parameters (the paper's tracker stays 9.2
+    /// exactly); scenarios keep the face mapping of the marker they show.
+    #[command(flatten)]
+    camera: CameraConfigArgs,
     /// Evaluate the static detector alone (phase B), no tracker.
     #[arg(long = "static", conflicts_with = "paper")]
     static_only: bool,
@@ -120,17 +129,27 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
         _ => Mode::Tracker,
     };
     let variants = if args.ablation { ablation::variants() } else { vec![Variant::new(mode, args.features)] };
+    if !(args.fps.is_finite() && (0.1..=1000.0).contains(&args.fps)) {
+        bail!("--fps must be between 0.1 and 1000, got {}", args.fps);
+    }
+    let camera = args.camera.load()?;
     let options = RunOptions {
         seed: args.seed,
         frames_limit: args.frames_limit,
         jpeg_quality: (!args.no_compress).then_some(args.jpeg_quality),
         training_frames: args.training_frames,
+        params: camera.as_ref().map_or_else(Params::default, |c| c.params),
     };
-    if !(args.fps.is_finite() && (0.1..=1000.0).contains(&args.fps)) {
-        bail!("--fps must be between 0.1 and 1000, got {}", args.fps);
-    }
-    let threshold = Params::default().detector.eta_threshold;
-    let model: Option<PreparedModel> = match &args.model {
+    let threshold = options.params.detector.eta_threshold;
+    // Scenarios train their own model unless one is given; footage falls
+    // back on the configured camera's.
+    let model_path = match (&args.model, &camera, &args.frames) {
+        (Some(path), _, _) => Some(path.clone()),
+        (None, Some(cam), Some(_)) => Some(cam.model_path.clone()),
+        (None, None, Some(_)) => bail!("--frames needs --model (or --config with a camera whose model to use)"),
+        (None, _, None) => None,
+    };
+    let model: Option<PreparedModel> = match &model_path {
         Some(path) => Some(load_model(path, threshold).with_context(|| format!("loading {}", path.display()))?),
         None => None,
     };
@@ -152,7 +171,12 @@ pub fn run(args: EvalArgs) -> anyhow::Result<()> {
     if let Some(dir) = &args.frames {
         let truth = args.truth.as_ref().context("--frames needs --truth")?;
         let model = model.as_ref().context("--frames needs --model")?;
-        let footage = Footage::load(dir, truth, args.marker, args.fps)?;
+        let (marker, face) = match (args.marker, &camera) {
+            (Some(preset), _) => (Some(preset), preset.mapping()),
+            (None, Some(cam)) => (MarkerPreset::ALL.into_iter().find(|p| p.mapping() == cam.face), cam.face),
+            (None, None) => (Some(MarkerPreset::Hat), MarkerPreset::Hat.mapping()),
+        };
+        let footage = Footage::load(dir, truth, marker, face, args.fps)?;
         reports.extend(run_footage(&footage, &variants, model, &options, &mut on_progress)?);
     } else {
         for name in scenario_list(&args)? {

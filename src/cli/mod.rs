@@ -3,6 +3,7 @@
 //! Library code returns typed errors; this is the edge where they become
 //! `anyhow` chains, printed as `error: ...` with a non-zero exit.
 
+mod camera_config;
 mod check_config;
 mod demo;
 mod eval;

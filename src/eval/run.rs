@@ -17,7 +17,7 @@ use super::model::{ModelInfo, PreparedModel, TrainingSet, spread, train_model, t
 pub use super::source::{EvalFrame, Footage, SceneFrames};
 use super::summary::Summary;
 use crate::codec::{CodecError, ImageFileError};
-use crate::masking::MarkerPreset;
+use crate::masking::{FaceMapping, MarkerPreset};
 use crate::params::Params;
 use crate::pipeline::{FaceLocator, LocatorError, MarkerLocator};
 use crate::sim::{CAMERA_JPEG_QUALITY, Scenario, Scene, TruthError};
@@ -80,10 +80,13 @@ impl Mode {
             Mode::Tracker => "our tracker (extensions on)",
         }
     }
-    pub fn params(self) -> Params {
+    /// The parameters this mode runs: `configured` (the defaults, or a
+    /// camera's from `--config`), except the paper's tracker, which is
+    /// always [`Params::paper`].
+    pub fn params(self, configured: &Params) -> Params {
         match self {
             Mode::Paper => Params::paper(),
-            Mode::Static | Mode::Tracker => Params::default(),
+            Mode::Static | Mode::Tracker => *configured,
         }
     }
     pub fn tracking(self) -> bool {
@@ -121,11 +124,21 @@ pub struct RunOptions {
     pub jpeg_quality: Option<u8>,
     /// Train on only N frames of the training clip, spread over it.
     pub training_frames: Option<u32>,
+    /// Parameters of the static detector and our tracker (the paper's
+    /// tracker runs [`Params::paper`]). Its η threshold also builds every
+    /// model's table.
+    pub params: Params,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        Self { seed: 0, frames_limit: None, jpeg_quality: Some(CAMERA_JPEG_QUALITY), training_frames: None }
+        Self {
+            seed: 0,
+            frames_limit: None,
+            jpeg_quality: Some(CAMERA_JPEG_QUALITY),
+            training_frames: None,
+            params: Params::default(),
+        }
     }
 }
 
@@ -163,8 +176,14 @@ pub struct RunReport {
     pub width: u32,
     pub height: u32,
     pub fps: f32,
-    pub marker: MarkerPreset,
+    /// The marker kind; `None` for footage masked with a custom face
+    /// mapping (from `--config`).
+    pub marker: Option<MarkerPreset>,
+    /// Where the face is relative to the marker.
+    pub face: FaceMapping,
     pub mode: Mode,
+    /// The parameters the run used (paper section 10 units, at 640x480).
+    pub params: Params,
     pub features: FeatureSet,
     pub seed: u64,
     /// Camera JPEG round trip of synthetic frames, if any.
@@ -211,17 +230,18 @@ pub fn evaluate(
 }
 
 /// Models for `variants`: `given` for all (the variant takes the model's
-/// features), or one trained per distinct feature set on `set()`.
+/// features), or one trained per distinct feature set on `set()`, its
+/// table built at η `threshold`.
 pub fn models_for(
     variants: &[Variant],
     given: Option<&PreparedModel>,
     set: impl FnOnce() -> Result<TrainingSet, EvalError>,
+    threshold: f32,
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Vec<(Variant, PreparedModel)>, EvalError> {
     if let Some(m) = given {
         return Ok(variants.iter().map(|v| (Variant::new(v.mode, m.info.features), m.clone())).collect());
     }
-    let threshold = Params::default().detector.eta_threshold;
     progress(Progress::Stage("rendering the training clip"));
     let set = set()?;
     let mut trained: Vec<PreparedModel> = Vec::new();
@@ -243,12 +263,13 @@ pub fn models_for(
 
 fn locators(
     runs: &[(Variant, PreparedModel)],
-    marker: MarkerPreset,
-    seed: u64,
+    face: FaceMapping,
+    options: &RunOptions,
 ) -> Result<Vec<Box<dyn FaceLocator>>, EvalError> {
     runs.iter()
         .map(|(v, m)| {
-            let l = MarkerLocator::new(m.table.clone(), v.mode.params(), marker.mapping(), v.mode.tracking(), seed)?;
+            let params = v.mode.params(&options.params);
+            let l = MarkerLocator::new(m.table.clone(), params, face, v.mode.tracking(), options.seed)?;
             Ok(Box::new(l) as Box<dyn FaceLocator>)
         })
         .collect()
@@ -260,11 +281,17 @@ struct Source<'a> {
     width: u32,
     height: u32,
     fps: f32,
-    marker: MarkerPreset,
+    marker: Option<MarkerPreset>,
+    face: FaceMapping,
     jpeg_quality: Option<u8>,
 }
 
-fn reports(src: &Source, runs: &[(Variant, PreparedModel)], rows: Vec<Vec<FrameRow>>, seed: u64) -> Vec<RunReport> {
+fn reports(
+    src: &Source,
+    runs: &[(Variant, PreparedModel)],
+    rows: Vec<Vec<FrameRow>>,
+    options: &RunOptions,
+) -> Vec<RunReport> {
     runs.iter()
         .zip(rows)
         .map(|((v, m), rows)| RunReport {
@@ -273,9 +300,11 @@ fn reports(src: &Source, runs: &[(Variant, PreparedModel)], rows: Vec<Vec<FrameR
             height: src.height,
             fps: src.fps,
             marker: src.marker,
+            face: src.face,
             mode: v.mode,
+            params: v.mode.params(&options.params),
             features: v.features,
-            seed,
+            seed: options.seed,
             jpeg_quality: src.jpeg_quality,
             model: m.info.clone(),
             summary: Summary::of_rows(&rows),
@@ -293,14 +322,21 @@ pub fn run_scene(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Vec<RunReport>, EvalError> {
     let marker = scene.script().marker.kind;
-    let mut locators = locators(runs, marker, options.seed)?;
+    let mut locators = locators(runs, marker.mapping(), options)?;
     let frames = SceneFrames::new(scene, options.frames_limit, options.jpeg_quality);
     progress(Progress::Frames { source: name, total: frames.len() as u64 });
     let fps = scene.fps() as f32;
     let rows = evaluate(frames, &mut locators, fps, progress)?;
-    let src =
-        Source { name, width: scene.width(), height: scene.height(), fps, marker, jpeg_quality: options.jpeg_quality };
-    Ok(reports(&src, runs, rows, options.seed))
+    let src = Source {
+        name,
+        width: scene.width(),
+        height: scene.height(),
+        fps,
+        marker: Some(marker),
+        face: marker.mapping(),
+        jpeg_quality: options.jpeg_quality,
+    };
+    Ok(reports(&src, runs, rows, options))
 }
 
 /// Runs `variants` over a suite scenario; without `model`, trains one model
@@ -316,7 +352,7 @@ pub fn run_scenario(
         let indices = spread(&scenario.training_indices(), options.training_frames);
         training_set(&scenario.training_scene(), &indices, options.jpeg_quality)
     };
-    let runs = models_for(variants, model, set, progress)?;
+    let runs = models_for(variants, model, set, options.params.detector.eta_threshold, progress)?;
     run_scene(scenario.name(), scenario.scene(), &runs, options, progress)
 }
 
@@ -329,7 +365,7 @@ pub fn run_footage(
     progress: &mut dyn FnMut(Progress),
 ) -> Result<Vec<RunReport>, EvalError> {
     let runs: Vec<_> = variants.iter().map(|v| (Variant::new(v.mode, model.info.features), model.clone())).collect();
-    let mut locators = locators(&runs, footage.marker, options.seed)?;
+    let mut locators = locators(&runs, footage.face, options)?;
     let name = footage.dir.display().to_string();
     let total = options.frames_limit.map_or(footage.truth.len(), |n| (n as usize).min(footage.truth.len()));
     progress(Progress::Frames { source: &name, total: total as u64 });
@@ -346,7 +382,8 @@ pub fn run_footage(
         height: size.1,
         fps: footage.fps,
         marker: footage.marker,
+        face: footage.face,
         jpeg_quality: None,
     };
-    Ok(reports(&src, &runs, rows, options.seed))
+    Ok(reports(&src, &runs, rows, options))
 }

@@ -4,7 +4,7 @@
 use super::metrics::FaceTruthMap;
 use super::run::EvalError;
 use crate::codec::{DecodeLimits, default_codec, read_image_file};
-use crate::masking::MarkerPreset;
+use crate::masking::{FaceMapping, MarkerPreset};
 use crate::sim::{FrameTruth, Scene, read_truth_jsonl};
 use image::RgbImage;
 use rayon::prelude::*;
@@ -79,13 +79,23 @@ impl Iterator for SceneFrames<'_> {
 pub struct Footage {
     pub dir: PathBuf,
     pub truth: Vec<FrameTruth>,
-    pub marker: MarkerPreset,
+    /// The marker kind, `None` for a custom face mapping.
+    pub marker: Option<MarkerPreset>,
+    pub face: FaceMapping,
     pub fps: f32,
 }
 
 impl Footage {
-    /// Reads the truth file (at most [`MAX_TRUTH_FILE_BYTES`]).
-    pub fn load(dir: &Path, truth_path: &Path, marker: MarkerPreset, fps: f32) -> Result<Self, EvalError> {
+    /// Reads the truth file (at most [`MAX_TRUTH_FILE_BYTES`]). Faces are
+    /// placed from markers by `face`, the mapping of `marker` unless it is a
+    /// custom one (`marker` is `None`).
+    pub fn load(
+        dir: &Path,
+        truth_path: &Path,
+        marker: Option<MarkerPreset>,
+        face: FaceMapping,
+        fps: f32,
+    ) -> Result<Self, EvalError> {
         let path = truth_path.display().to_string();
         let io = |source| EvalError::TruthIo { path: path.clone(), source };
         let len = std::fs::metadata(truth_path).map_err(io)?.len();
@@ -98,7 +108,7 @@ impl Footage {
         if truth.is_empty() {
             return Err(EvalError::NoFrames { path });
         }
-        Ok(Self { dir: dir.to_path_buf(), truth, marker, fps })
+        Ok(Self { dir: dir.to_path_buf(), truth, marker, face, fps })
     }
 
     /// The frames in truth order, decoded one at a time.

@@ -88,7 +88,7 @@ fn the_real_locator_covers_the_tiny_scene_and_is_deterministic() {
     let scene = tiny_scene(1);
     let m = model();
     let variants = [Variant::new(Mode::Tracker, FeatureSet::All), Variant::new(Mode::Static, FeatureSet::All)];
-    let runs = models_for(&variants, Some(m), || unreachable!(), &mut no_progress).unwrap();
+    let runs = models_for(&variants, Some(m), || unreachable!(), 0.5, &mut no_progress).unwrap();
     let mut frames_seen = 0;
     let mut count = |p: Progress| frames_seen += matches!(p, Progress::Frame) as u32;
     let options = RunOptions { frames_limit: Some(25), ..RunOptions::default() };
@@ -123,7 +123,7 @@ fn training_runs_once_per_feature_set() {
         Variant::new(Mode::Paper, FeatureSet::Rgb),
     ];
     let set = || training_set(&scene, &[0, 10, 20], None);
-    let runs = models_for(&variants, None, set, &mut |p| {
+    let runs = models_for(&variants, None, set, 0.5, &mut |p| {
         if let Progress::Stage(s) = p {
             trained += s.starts_with("training") as u32;
         }
@@ -137,6 +137,6 @@ fn training_runs_once_per_feature_set() {
     assert!(std::sync::Arc::ptr_eq(&runs[0].1.table, &runs[1].1.table));
     assert_eq!(runs[0].1.info.training_frames, Some(3));
     // A given model overrides the variants' features.
-    let given = models_for(&variants, Some(model()), || unreachable!(), &mut no_progress).unwrap();
+    let given = models_for(&variants, Some(model()), || unreachable!(), 0.5, &mut no_progress).unwrap();
     assert!(given.iter().all(|(v, _)| v.features == FeatureSet::All));
 }

@@ -53,6 +53,8 @@ pub enum MarkerPreset {
 }
 
 impl MarkerPreset {
+    pub const ALL: [MarkerPreset; 2] = [MarkerPreset::Hat, MarkerPreset::Vest];
+
     pub fn mapping(self) -> FaceMapping {
         match self {
             // See the table in the module docs.

@@ -154,6 +154,47 @@ fn eval_external_footage_written_by_sim_agrees_with_the_scenario_run() {
     assert_eq!(f["model"]["source"], "file");
     assert_eq!(f["rows"][3]["frame"], "000003.jpg");
     assert!(f["jpeg_quality"].is_null(), "footage is used as it is");
+    assert_eq!((&f["marker"], &f["params"]["tracker"]["particles"]), (&Value::from("hat"), &Value::from(2000)));
+
+    // With --config the camera's model, face mapping and parameters (no --model).
+    let config = dir.join("respectful.toml");
+    let toml = format!(
+        "[[camera]]\nid = \"yard\"\nurl = \"http://127.0.0.1:9/video.cgi\"\nmodel = {:?}\nmarker = \"custom\"\n\
+         [camera.face]\noffset_x = 0.0\noffset_y = 2.0\nradius_x = 1.0\nradius_y = 2.0\n\
+         [camera.tracker]\nparticles = 500\n",
+        s(&model)
+    );
+    std::fs::write(&config, toml).unwrap();
+    let configured_json = dir.join("configured.json");
+    let frames = s(&out.join("frames")).to_string();
+    let truth = out.join("truth.jsonl");
+    ok(&["eval", "--frames", &frames, "--truth", s(&truth), "--config", s(&config), "--json", s(&configured_json)]);
+    let c = &read_json(&configured_json)["runs"][0];
+    check_run(c, 20);
+    assert_eq!(c["model"]["path"].as_str(), Some(s(&model)));
+    assert!(c["marker"].is_null(), "a custom mapping is no preset");
+    assert_eq!((&c["face"]["offset_y"], &c["face"]["radius_y"]), (&Value::from(2.0), &Value::from(2.0)));
+    assert_eq!(c["params"]["tracker"]["particles"], 500);
+    let painted = |r: &Value| r["rows"].as_array().unwrap().iter().map(|x| u(&x["painted_px"])).sum::<u64>();
+    assert_ne!(painted(c), painted(f), "the wider mapping paints other pixels");
+    // The paper's tracker stays section 9.2 exactly.
+    ok(&[
+        "eval",
+        "--frames",
+        &frames,
+        "--truth",
+        s(&truth),
+        "--config",
+        s(&config),
+        "--paper",
+        "--json",
+        s(&configured_json),
+    ]);
+    let p = &read_json(&configured_json)["runs"][0];
+    assert_eq!(
+        (&p["params"]["tracker"]["particles"], &p["params"]["tracker"]["hold_ms"]),
+        (&Value::from(2000), &Value::from(0))
+    );
 
     // The same frames as a scenario run: the sim's JPEGs are the camera
     // round trip the scenario run applies, so the detector sees the same
@@ -177,8 +218,10 @@ fn eval_external_footage_written_by_sim_agrees_with_the_scenario_run() {
 #[test]
 fn eval_refuses_bad_requests_cleanly() {
     let dir = scratch("errors");
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 6] = [
         (&["eval"], "choose what to evaluate"),
+        (&["eval", "--frames", "x", "--truth", "y.jsonl"], "--frames needs --model"),
+        (&["eval", "--suite", "--config", "missing.toml"], "missing.toml"),
         (&["eval", "--scenario", "nope"], "unknown scenario \"nope\""),
         (&["eval", "--frames", "x", "--truth", "y.jsonl", "--model", "m.json"], "m.json"),
         (&["eval", "--static", "--paper", "--scenario", "crossing"], "cannot be used with"),

@@ -386,3 +386,120 @@ fn unusable_inputs_fail_before_any_work() {
     let err = text(&out.stderr);
     assert!(!out.status.success() && err.contains("refusing to overwrite"), "{err}");
 }
+
+/// A respectful.toml with one camera `yard` (never contacted) using the
+/// clip's model, with `extra` appended to its table.
+fn yard_config(dir: &Path, extra: &str) -> PathBuf {
+    let path = dir.join("respectful.toml");
+    let text = format!(
+        "[[camera]]\nid = \"yard\"\nurl = \"http://127.0.0.1:9/nphMotionJpeg\"\nmodel = {:?}\n{extra}",
+        s(&clip().model)
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn config_gives_the_cameras_face_mapping_color_seed_and_parameters() {
+    let dir = scratch("config");
+    let config = yard_config(
+        &dir,
+        "marker = \"custom\"\n[camera.face]\noffset_x = 0.0\noffset_y = 2.0\nradius_x = 1.0\nradius_y = 1.5\n\
+         [camera.pipeline]\nmask_color = \"#ff00ff\"\nseed = 7\n",
+    );
+    let (out_dir, json) = (dir.join("out"), dir.join("frames.jsonl"));
+    let run = |extra: &[&str]| {
+        let mut args = vec!["mask", "--config", s(&config), s(&clip().frames), "--out", s(&out_dir)];
+        args.extend(["--json", s(&json)]);
+        args.extend(extra);
+        let out = respectful(&args);
+        assert!(out.status.success(), "{extra:?}: {}", text(&out.stderr));
+        let lines: Vec<Value> =
+            std::fs::read_to_string(&json).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        let _ = std::fs::remove_dir_all(&out_dir);
+        lines
+    };
+    // No --model: the camera's. Its custom face mapping places every ellipse.
+    let lines = run(&[]);
+    assert_eq!(lines.len(), FRAMES);
+    let mut painted = 0;
+    for line in &lines {
+        let tracks = line["tracks"].as_array().unwrap();
+        let ell = ellipses(line);
+        assert_eq!(ell.len(), tracks.len(), "{line}");
+        for (e, t) in ell.iter().zip(tracks) {
+            let f = |k: &str| t[k].as_f64().unwrap() as f32;
+            let (x, y, w, h) = (f("x"), f("y"), f("w"), f("h"));
+            assert!((e.x - x).abs() < 1e-3 && (e.y - (y + 2.0 * h)).abs() < 1e-2, "{e:?} from {t}");
+            assert!((e.rx - w).abs() < 1e-3 && (e.ry - 1.5 * h).abs() < 1e-2, "{e:?} from {t}");
+        }
+        painted += ell.len();
+    }
+    assert!(painted > FRAMES, "the wearers were found: {painted} ellipses");
+    // The camera's seed: the same output as `--model M --seed 7` with that mapping.
+    let seeded_tracks: Vec<&Value> = seeded().lines.iter().map(|l| &l["tracks"]).collect();
+    let config_tracks: Vec<&Value> = lines.iter().map(|l| &l["tracks"]).collect();
+    assert_eq!(config_tracks, seeded_tracks, "tracks follow the camera's seed 7");
+
+    // The camera's mask color, in the written images at the ellipses' centers.
+    let mut args = vec!["mask", "--config", s(&config), s(&clip().frames), "--out", s(&out_dir)];
+    args.extend(["--json", s(&json), "--static"]);
+    let out = respectful(&args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let mut checked = 0;
+    for l in std::fs::read_to_string(&json).unwrap().lines() {
+        let line: Value = serde_json::from_str(l).unwrap();
+        let img = image::open(out_dir.join(line["frame"].as_str().unwrap())).unwrap().to_rgb8();
+        for e in ellipses(&line) {
+            if e.x >= 0.0 && e.y >= 0.0 && (e.x as u32) < img.width() && (e.y as u32) < img.height() {
+                let px = img.get_pixel(e.x as u32, e.y as u32).0;
+                assert!(px[0] > 200 && px[1] < 60 && px[2] > 200, "magenta at {e:?}, got {px:?}");
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 0);
+    let _ = std::fs::remove_dir_all(&out_dir);
+
+    // Flags given explicitly win over the camera's.
+    let lines = run(&["--marker", "hat", "--seed", "3"]);
+    let hat = respectful::masking::MarkerPreset::Hat.mapping();
+    for line in &lines {
+        for (e, t) in ellipses(line).iter().zip(line["tracks"].as_array().unwrap()) {
+            let (y, h) = (t["y"].as_f64().unwrap() as f32, t["h"].as_f64().unwrap() as f32);
+            assert!((e.y - (y + hat.offset_y * h)).abs() < 1e-2, "{e:?} from {t}");
+        }
+    }
+
+    // The camera's detector parameters: a larger zeta_1 finds fewer markers.
+    let markers = |lines: &[Value]| lines.iter().map(|l| l["markers"].as_array().unwrap().len()).sum::<usize>();
+    let strict = yard_config(&dir, "[camera.detector]\nmin_marker_pixels = 1500.0\n");
+    let mut args = vec!["mask", "--config", s(&strict), s(&clip().frames), "--out", s(&out_dir)];
+    args.extend(["--json", s(&json)]);
+    let out = respectful(&args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let lines: Vec<Value> =
+        std::fs::read_to_string(&json).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert!(markers(&lines) < markers(&seeded().lines) / 2, "{} vs {}", markers(&lines), markers(&seeded().lines));
+}
+
+#[test]
+fn config_errors_name_the_file_and_camera() {
+    let dir = scratch("config-errors");
+    let config = yard_config(&dir, "");
+    let out_dir = dir.join("out");
+    let fails = |args: &[&str]| {
+        let out = respectful(args);
+        let err = text(&out.stderr);
+        assert!(!out.status.success() && !err.contains("panicked"), "{args:?}: {err}");
+        err
+    };
+    let err = fails(&["mask", "--config", s(&config), "--camera", "gate", s(&clip().frames), "--out", s(&out_dir)]);
+    assert!(err.contains("respectful.toml") && err.contains("\"gate\"") && err.contains("yard"), "{err}");
+    let bad = yard_config(&dir, "[camera.tracker]\nparticels = 10\n");
+    let err = fails(&["mask", "--config", s(&bad), s(&clip().frames), "--out", s(&out_dir)]);
+    assert!(err.contains("respectful.toml") && err.contains("particels"), "{err}");
+    let err = fails(&["mask", s(&clip().frames), "--out", s(&out_dir)]);
+    assert!(err.contains("--model"), "{err}");
+    assert!(!out_dir.exists());
+}

@@ -18,13 +18,15 @@ mod input;
 mod output;
 mod stream;
 
+use super::camera_config::CameraConfigArgs;
 use crate::codec::{DecodeLimits, decode_image_bytes};
-use crate::masking::{DEFAULT_MASK_COLOR, MarkerPreset, MaskedImage};
+use crate::masking::{DEFAULT_MASK_COLOR, FaceMapping, MarkerPreset, MaskedImage};
 use crate::params::Params;
 use crate::pipeline::chroma::has_chroma;
 use crate::pipeline::{FaceLocator, MarkerLocator};
 use crate::vision::{EtaTable, Model};
 use anyhow::{Context, bail};
+use image::Rgb;
 use input::{PlanOptions, Pulled, Unit};
 use output::{FrameRecord, MarkerRecord, Sink, TrackRecord};
 use std::path::PathBuf;
@@ -35,12 +37,16 @@ pub const MAX_FPS: f32 = 1000.0;
 
 #[derive(Debug, clap::Args)]
 pub struct MaskArgs {
-    /// Marker model written by `respectful train`.
-    #[arg(long, value_name = "model.json")]
-    model: PathBuf,
-    /// Where the face is relative to the marker.
-    #[arg(long, value_enum, default_value_t = MarkerPreset::Hat)]
-    marker: MarkerPreset,
+    /// Marker model written by `respectful train` (with --config: the
+    /// camera's model unless given).
+    #[arg(long, value_name = "model.json", required_unless_present = "config")]
+    model: Option<PathBuf>,
+    /// Where the face is relative to the marker [default: hat, or with
+    /// --config the camera's face mapping].
+    #[arg(long, value_enum)]
+    marker: Option<MarkerPreset>,
+    #[command(flatten)]
+    camera: CameraConfigArgs,
     /// JPEG or PNG images, directories of frames (taken in file-name order)
     /// or MJPEG files (concatenated JPEGs or a captured multipart body).
     #[arg(value_name = "INPUT", required = true)]
@@ -63,9 +69,10 @@ pub struct MaskArgs {
     /// extensions: weights = eq. 18's score, no hold, no detection or bridge boxes.
     #[arg(long)]
     paper: bool,
-    /// Seed of the tracker's random numbers (same seed, same output).
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
+    /// Seed of the tracker's random numbers (same seed, same output)
+    /// [default: 0, or with --config the camera's pipeline.seed].
+    #[arg(long)]
+    seed: Option<u64>,
     /// Frame rate of sequences: the tracker's time between frames is 1/FPS seconds.
     #[arg(long, value_name = "FPS", default_value_t = 10.0, value_parser = parse_fps)]
     fps: f32,
@@ -115,19 +122,26 @@ pub fn run(args: MaskArgs) -> anyhow::Result<()> {
     };
     // Everything checkable is checked before the table build.
     let units = input::plan(&args.inputs, &opts)?;
-    let model = Model::load(&args.model)?;
-    let params = if args.paper { Params::paper() } else { Params::default() };
-    let table = EtaTable::build(Arc::new(model), params.detector.eta_threshold).context("building the eta table")?;
+    let settings = Settings::of(&args)?;
+    let model = Model::load(&settings.model)?;
+    let table =
+        EtaTable::build(Arc::new(model), settings.params.detector.eta_threshold).context("building the eta table")?;
     tracing::debug!(build_ms = table.build_time().as_millis() as u64, "eta table built");
     let table = Arc::new(table);
-    let face = args.marker.mapping();
-    let mut still =
-        MarkerLocator::new(table.clone(), params, face, false, args.seed).context("preparing the detector")?;
+    let Settings { params, face, seed, .. } = settings;
+    let mut still = MarkerLocator::new(table.clone(), params, face, false, seed).context("preparing the detector")?;
     let mut tracked =
-        MarkerLocator::new(table, params, face, !args.static_only, args.seed).context("preparing the tracker")?;
+        MarkerLocator::new(table, params, face, settings.tracking, seed).context("preparing the tracker")?;
 
     let mut sink = Sink::create(&args.out, args.json.as_deref())?;
-    let mut state = RunState { limits, fps: args.fps, skip_bad: args.skip_bad, next_index: 0, skipped: 0 };
+    let mut state = RunState {
+        limits,
+        fps: args.fps,
+        skip_bad: args.skip_bad,
+        mask_color: settings.mask_color,
+        next_index: 0,
+        skipped: 0,
+    };
     for mut unit in units {
         let locator = if unit.sequence { &mut tracked } else { &mut still };
         state.mask_unit(&mut unit, locator, &mut sink)?;
@@ -139,12 +153,51 @@ pub fn run(args: MaskArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// What masks the frames: the flags, else the `--config` camera's
+/// settings, else the defaults.
+#[derive(Debug)]
+struct Settings {
+    model: PathBuf,
+    params: Params,
+    face: FaceMapping,
+    /// Track sequences (false: the static detector for everything).
+    tracking: bool,
+    seed: u64,
+    mask_color: Rgb<u8>,
+}
+
+impl Settings {
+    fn of(args: &MaskArgs) -> anyhow::Result<Settings> {
+        let camera = args.camera.load()?;
+        let model = match (&args.model, &camera) {
+            (Some(path), _) => path.clone(),
+            (None, Some(cam)) => cam.model_path.clone(),
+            (None, None) => bail!("--model is required without --config"),
+        };
+        let params = match (&camera, args.paper) {
+            (_, true) => Params::paper(),
+            (Some(cam), false) => cam.params,
+            (None, false) => Params::default(),
+        };
+        let face = match (args.marker, &camera) {
+            (Some(preset), _) => preset.mapping(),
+            (None, Some(cam)) => cam.face,
+            (None, None) => MarkerPreset::Hat.mapping(),
+        };
+        let tracking = !args.static_only && camera.as_ref().is_none_or(|c| c.pipeline.tracking);
+        let seed = args.seed.or(camera.as_ref().map(|c| c.pipeline.seed)).unwrap_or(0);
+        let mask_color = camera.as_ref().map_or(DEFAULT_MASK_COLOR, |c| c.pipeline.mask_color);
+        Ok(Settings { model, params, face, tracking, seed, mask_color })
+    }
+}
+
 /// Counters and settings of one run.
 #[derive(Debug)]
 struct RunState {
     limits: DecodeLimits,
     fps: f32,
     skip_bad: bool,
+    mask_color: Rgb<u8>,
     /// JSON `index` of the next frame slot.
     next_index: usize,
     skipped: usize,
@@ -205,7 +258,7 @@ impl RunState {
             intervals = 1;
 
             let located = locator.locate(&image, dt_s);
-            let masked = MaskedImage::paint(image, located.ellipses, DEFAULT_MASK_COLOR);
+            let masked = MaskedImage::paint(image, located.ellipses, self.mask_color);
             let path = sink.write_frame(&frame.file_name, &frame.origin, &masked)?;
             let name = frame.file_name.to_string_lossy();
             let markers: Vec<MarkerRecord> = located.detections.iter().map(MarkerRecord::from).collect();

@@ -11,10 +11,10 @@ use std::path::PathBuf;
 /// The flags; flattened into a subcommand's arguments.
 #[derive(Debug, Clone, Args)]
 pub struct CameraConfigArgs {
-    /// Take the detector and tracker parameters, face mapping, model and
-    /// mask settings of a camera in this config file (respectful.toml);
-    /// flags given explicitly still win. The file is validated as for
-    /// `serve` (its secrets must be set).
+    /// Run with the settings of a camera in this config file
+    /// (respectful.toml): its detector and tracker parameters, face mapping
+    /// and model; flags given explicitly still win. The file is validated
+    /// as for `serve` (its secrets must be set).
     #[arg(long, value_name = "FILE")]
     pub config: Option<PathBuf>,
     /// Which camera of --config (default: the config's default camera).

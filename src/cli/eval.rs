@@ -50,9 +50,9 @@ pub struct EvalArgs {
     /// --config: the camera's model).
     #[arg(long, value_name = "model.json")]
     model: Option<PathBuf>,
-    /// With --config, the static detector and our tracker run the camera's
-    /// detector and tracker parameters (the paper's tracker stays 9.2
-    /// exactly); scenarios keep the face mapping of the marker they show.
+    // With --config, the static detector and our tracker run the camera's
+    // detector and tracker parameters (the paper's tracker stays 9.2
+    // exactly); scenarios keep the face mapping of the marker they show.
     #[command(flatten)]
     camera: CameraConfigArgs,
     /// Evaluate the static detector alone (phase B), no tracker.

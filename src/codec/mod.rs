@@ -12,12 +12,17 @@
 //!
 //! The JPEG codec sits behind the small [`JpegCodec`] trait; the pure-Rust
 //! [`ZuneCodec`] (zune-jpeg decode, jpeg-encoder encode) works anywhere
-//! with no system library.
+//! with no system library. Built with the cargo feature `turbojpeg`,
+//! `TurboCodec` (libjpeg-turbo) is the default instead.
 
 mod image_file;
+#[cfg(feature = "turbojpeg")]
+mod turbo;
 mod zune;
 
 pub use image_file::{ImageFileError, decode_image_bytes, encode_png, read_image_file, write_image_file};
+#[cfg(feature = "turbojpeg")]
+pub use turbo::TurboCodec;
 pub use zune::ZuneCodec;
 
 use image::RgbImage;
@@ -112,10 +117,19 @@ pub trait JpegCodec: Send + Sync + std::fmt::Debug {
     fn encode(&self, image: &RgbImage, quality: u8) -> Result<Vec<u8>, CodecError>;
 }
 
-/// The default backend: pure Rust, works everywhere.
+/// The default backend: libjpeg-turbo when built with the `turbojpeg`
+/// feature, else the pure-Rust one, which works everywhere.
 pub fn default_codec() -> &'static dyn JpegCodec {
-    static ZUNE: ZuneCodec = ZuneCodec;
-    &ZUNE
+    #[cfg(feature = "turbojpeg")]
+    {
+        static TURBO: TurboCodec = TurboCodec;
+        &TURBO
+    }
+    #[cfg(not(feature = "turbojpeg"))]
+    {
+        static ZUNE: ZuneCodec = ZuneCodec;
+        &ZUNE
+    }
 }
 
 /// Decodes a JPEG with the default backend.

@@ -6,6 +6,10 @@
 #       -v $PWD/models:/etc/respectful/models:ro respectful serve --config /etc/respectful/site.toml
 
 FROM rust:1-slim-bookworm AS build
+# libjpeg-turbo: the image is built with the turbojpeg feature (about twice
+# as fast on JPEG decode and encode as the pure-Rust default).
+RUN apt-get update && apt-get install -y --no-install-recommends pkg-config libturbojpeg0-dev \
+    && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
 COPY src src
@@ -13,10 +17,10 @@ COPY benches benches
 COPY tests tests
 COPY models models
 COPY config config
-RUN cargo build --release --locked --bin respectful && strip target/release/respectful
+RUN cargo build --release --locked --features turbojpeg --bin respectful && strip target/release/respectful
 
 FROM debian:bookworm-slim
-RUN apt-get update && apt-get install -y --no-install-recommends ca-certificates curl \
+RUN apt-get update && apt-get install -y --no-install-recommends ca-certificates curl libturbojpeg0 \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --uid 10001 --home-dir /nonexistent --shell /usr/sbin/nologin respectful
 COPY --from=build /src/target/release/respectful /usr/local/bin/respectful

@@ -16,11 +16,13 @@
 //! `TurboCodec` (libjpeg-turbo) is the default instead.
 
 mod image_file;
+mod mjpeg;
 #[cfg(feature = "turbojpeg")]
 mod turbo;
 mod zune;
 
 pub use image_file::{ImageFileError, decode_image_bytes, encode_png, read_image_file, write_image_file};
+pub use mjpeg::{STANDARD_DHT_SEGMENTS, with_standard_huffman_tables};
 #[cfg(feature = "turbojpeg")]
 pub use turbo::TurboCodec;
 pub use zune::ZuneCodec;

@@ -2,7 +2,7 @@
 //! SIMD color conversion) to encode. `image`'s own JPEG encoder is about 3x
 //! slower and only writes 4:4:4, so it is not used.
 
-use super::{CodecError, DecodeLimits, Decoded, JpegCodec};
+use super::{CodecError, DecodeLimits, Decoded, JpegCodec, with_standard_huffman_tables};
 use image::RgbImage;
 use zune_core::bytestream::ZCursor;
 use zune_core::colorspace::ColorSpace;
@@ -32,8 +32,10 @@ impl JpegCodec for ZuneCodec {
             .jpeg_set_out_colorspace(ColorSpace::RGB);
         // zune-jpeg is well fuzzed, but a panic on one hostile frame must not
         // take the camera's pipeline down; it becomes an error like any other.
+        // MJPEG cameras often leave the Huffman tables out (see `mjpeg`).
+        let jpeg = with_standard_huffman_tables(jpeg);
         let result = std::panic::catch_unwind(|| -> Result<Decoded, CodecError> {
-            let mut decoder = JpegDecoder::new_with_options(ZCursor::new(jpeg), options);
+            let mut decoder = JpegDecoder::new_with_options(ZCursor::new(&jpeg[..]), options);
             decoder.decode_headers().map_err(map_zune_error)?;
             let info = decoder.info().ok_or_else(|| CodecError::CorruptJpeg("no frame header".into()))?;
             let (width, height) = (info.width as u32, info.height as u32);

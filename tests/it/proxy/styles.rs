@@ -19,15 +19,48 @@ struct Case {
     /// Forward the camera's bytes in random writes of at most this many bytes.
     rechunk: Option<usize>,
     snapshot: bool,
+    /// Leave the Huffman tables out of every frame, as many MJPEG cameras do.
+    no_huffman_tables: bool,
 }
 
 fn case(style: Style, path: &'static str) -> Case {
-    Case { style, path, digest: None, frames_per_connection: None, rechunk: None, snapshot: false }
+    Case {
+        style,
+        path,
+        digest: None,
+        frames_per_connection: None,
+        rechunk: None,
+        snapshot: false,
+        no_huffman_tables: false,
+    }
+}
+
+/// `jpeg` without its DHT segments, which must be the standard tables (so
+/// that a decoder falling back on them sees the same picture).
+fn without_huffman_tables(jpeg: &[u8]) -> Vec<u8> {
+    let (mut out, mut dht) = (jpeg[..2].to_vec(), Vec::new());
+    let mut i = 2;
+    while jpeg[i + 1] != 0xDA {
+        let end = i + 2 + usize::from(u16::from_be_bytes([jpeg[i + 2], jpeg[i + 3]]));
+        if jpeg[i + 1] == 0xC4 {
+            dht.extend_from_slice(&jpeg[i..end])
+        } else {
+            out.extend_from_slice(&jpeg[i..end])
+        }
+        i = end;
+    }
+    assert_eq!(dht, respectful::codec::STANDARD_DHT_SEGMENTS, "the clip uses the standard tables");
+    out.extend_from_slice(&jpeg[i..]);
+    out
 }
 
 async fn masked_end_to_end(case: Case) {
     let fx = fixture();
-    let mut builder = FakeCamera::builder().style(case.style).frames(fx.camera_jpegs()).interval(CAMERA_INTERVAL);
+    let mut frames = fx.camera_jpegs();
+    if case.no_huffman_tables {
+        frames = frames.iter().map(|j| without_huffman_tables(j)).collect();
+    }
+    let mut builder = FakeCamera::builder().style(case.style).frames(frames).interval(CAMERA_INTERVAL);
     if let Some((user, pass)) = case.digest {
         builder = builder.digest(user, pass, DigestAlgo::Md5);
     }
@@ -136,5 +169,11 @@ async fn chunked_stream_cut_into_random_small_writes_is_masked() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn polled_snapshots_are_masked() {
     let c = Case { snapshot: true, ..case(Style::Snapshot, "/SnapshotJPEG?Resolution=640x480") };
+    masked_end_to_end(c).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn frames_without_huffman_tables_are_masked() {
+    let c = Case { no_huffman_tables: true, ..case(Style::Panasonic, "/nphMotionJpeg?Resolution=640x480") };
     masked_end_to_end(c).await;
 }

@@ -236,4 +236,56 @@ mod tests {
         let com = [0xFF, 0xD8, 0xFF, 0xFE, 0x00, 0x03, b'x', 0xFF, 0xDA];
         assert_eq!(find_metadata_segment(&com), Some((0xFE, 2)));
     }
+
+    /// What cameras send: chroma subsampling other than 4:2:0, restart
+    /// markers, progressive scans, and (from the MJPEG convention) no
+    /// Huffman tables. Every backend decodes each to the source picture.
+    #[test]
+    fn camera_jpeg_variants_decode_on_every_backend() {
+        use jpeg_encoder::{ColorType, Encoder, SamplingFactor};
+        let img = gradient(72, 40);
+        let encode = |sampling: SamplingFactor, restart: u16, progressive: bool| {
+            let mut out = Vec::new();
+            let mut e = Encoder::new(&mut out, 90);
+            e.set_sampling_factor(sampling);
+            e.set_restart_interval(restart);
+            e.set_progressive(progressive);
+            e.encode(img.as_raw(), 72, 40, ColorType::Rgb).unwrap();
+            out
+        };
+        let mut variants = vec![
+            ("4:4:4", encode(SamplingFactor::R_4_4_4, 0, false)),
+            ("4:2:2", encode(SamplingFactor::R_4_2_2, 0, false)),
+            ("4:1:1", encode(SamplingFactor::R_4_1_1, 0, false)),
+            ("restart every 2 MCUs", encode(SamplingFactor::R_4_2_0, 2, false)),
+            ("progressive", encode(SamplingFactor::R_4_2_0, 0, true)),
+        ];
+        let restart = encode(SamplingFactor::R_4_2_2, 4, false);
+        let mut bare = restart[..2].to_vec();
+        let mut i = 2;
+        while restart[i + 1] != 0xDA {
+            let end = i + 2 + usize::from(u16::from_be_bytes([restart[i + 2], restart[i + 3]]));
+            if restart[i + 1] != 0xC4 {
+                bare.extend_from_slice(&restart[i..end]);
+            }
+            i = end;
+        }
+        bare.extend_from_slice(&restart[i..]);
+        variants.push(("4:2:2, restarts, no Huffman tables", bare));
+        let backends: Vec<&dyn JpegCodec> = vec![
+            &ZuneCodec,
+            #[cfg(feature = "turbojpeg")]
+            &TurboCodec,
+        ];
+        for codec in backends {
+            for (what, jpeg) in &variants {
+                let d = codec
+                    .decode(jpeg, &DecodeLimits::default())
+                    .unwrap_or_else(|e| panic!("{}: {what}: {e}", codec.name()));
+                assert_eq!((d.image.dimensions(), d.source_components), ((72, 40), 3), "{}: {what}", codec.name());
+                let err = d.image.as_raw().iter().zip(img.as_raw()).map(|(a, b)| a.abs_diff(*b)).max().unwrap();
+                assert!(err <= 24, "{}: {what}: off by {err}", codec.name());
+            }
+        }
+    }
 }

@@ -211,6 +211,7 @@ impl Proxy {
             ready_max_frame_age: config.server.ready_max_frame_age,
             shutdown: shutdown.clone(),
             stalls: Arc::new(AtomicU64::new(0)),
+            logins: config.server.viewers.clone(),
         });
         Ok(Self { state, cameras, pool: Some(pool), slots, server: config.server.clone(), shutdown })
     }

@@ -85,6 +85,7 @@ pub struct Metrics {
     upstream_bytes: Family<CameraLabel, Counter>,
     upstream_errors: Family<ReasonLabel, Counter>,
     bytes_sent: Family<CameraLabel, Counter>,
+    viewer_login_failures: Counter,
 }
 
 impl Default for Metrics {
@@ -113,6 +114,7 @@ impl Metrics {
             upstream_bytes: Family::default(),
             upstream_errors: Family::default(),
             bytes_sent: Family::default(),
+            viewer_login_failures: Counter::default(),
             registry: Registry::default(),
         };
         registry.register("frames_received", "Camera frames received", m.frames_received.clone());
@@ -155,7 +157,17 @@ impl Metrics {
         registry.register("upstream_bytes", "Bytes received from the camera", m.upstream_bytes.clone());
         registry.register("upstream_errors", "Camera connection failures, by reason", m.upstream_errors.clone());
         registry.register("bytes_sent", "Bytes sent to viewers", m.bytes_sent.clone());
+        registry.register(
+            "viewer_login_failures",
+            "Requests with credentials that match no viewer login",
+            m.viewer_login_failures.clone(),
+        );
         Metrics { registry, ..m }
+    }
+
+    /// A request carried credentials that match no viewer login.
+    pub fn viewer_login_failed(&self) {
+        self.viewer_login_failures.inc();
     }
 
     /// Handles for one camera; creates its series so they show up as zero.

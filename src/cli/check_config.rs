@@ -16,6 +16,10 @@ pub fn run(args: CheckConfigArgs) -> anyhow::Result<()> {
     let config = Config::load(&args.config)?;
     println!("{}: OK", args.config.display());
     println!("listen {}; default camera {}", config.server.listen, config.server.default_camera);
+    match config.server.viewers.len() {
+        0 => println!("viewers: no login asked (anyone who can reach {} can watch)", config.server.listen),
+        n => println!("viewers: {n} login(s), HTTP Basic on every URL but /healthz and /readyz"),
+    }
     for cam in &config.cameras {
         let model = Model::load(&cam.model_path)?;
         let mode = match cam.mode {

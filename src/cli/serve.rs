@@ -40,6 +40,13 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         let shutdown = CancellationToken::new();
         let proxy = Proxy::start(&config, locators, Arc::new(Metrics::new()), default_codec(), shutdown.clone())?;
         tracing::info!(cameras = config.cameras.len(), "serving masked streams on http://{addr}/");
+        match config.server.viewers.len() {
+            0 if !addr.ip().is_loopback() => tracing::warn!(
+                "no [[viewer]] login is configured: anyone who can reach {addr} can watch the masked cameras"
+            ),
+            0 => {}
+            n => tracing::info!(logins = n, "viewers must log in (HTTP Basic) except on /healthz and /readyz"),
+        }
         let signal_token = shutdown.clone();
         tokio::spawn(async move {
             shutdown_signal().await;

@@ -13,8 +13,9 @@ use crate::ingest::redact::redact_url;
 pub use crate::ingest::{Credentials, SourceMode};
 use crate::masking::{FaceMapping, MarkerPreset};
 use crate::params::Params;
+use crate::serve::auth::{ViewerLogin, ViewerLogins};
 use image::Rgb;
-use raw::{RawCamera, RawConfig, RawPipeline};
+use raw::{RawCamera, RawConfig, RawPipeline, RawViewer};
 use std::collections::HashSet;
 use std::fmt;
 use std::net::SocketAddr;
@@ -25,6 +26,8 @@ use std::time::Duration;
 pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
 /// Most cameras one proxy accepts.
 pub const MAX_CAMERAS: usize = 256;
+/// Most `[[viewer]]` logins in one config.
+pub const MAX_VIEWER_LOGINS: usize = 256;
 /// Default `connect_timeout_ms`.
 pub const DEFAULT_CONNECT_TIMEOUT_MS: u64 = 5_000;
 /// Default `read_idle_timeout_ms`.
@@ -135,6 +138,8 @@ pub struct ServerConfig {
     /// Threads masking frames, shared by all cameras (`0` in the file is
     /// resolved to [`default_mask_workers`]).
     pub mask_workers: usize,
+    /// Who may watch (`[[viewer]]`); empty = no login asked.
+    pub viewers: ViewerLogins,
 }
 
 #[derive(Debug, Clone)]
@@ -230,6 +235,7 @@ impl Config {
             ready_max_frame_age: Duration::from_millis(defaults.ready_max_frame_age_ms),
             shutdown_grace: Duration::from_millis(defaults.shutdown_grace_ms),
             mask_workers: default_mask_workers(),
+            viewers: ViewerLogins::default(),
         };
         let camera = CameraConfig {
             id: "demo".into(),
@@ -323,9 +329,44 @@ fn validate(raw: RawConfig, base_dir: &Path, env: &dyn Fn(&str) -> Option<String
             ready_max_frame_age: Duration::from_millis(positive("ready_max_frame_age_ms", s.ready_max_frame_age_ms)?),
             shutdown_grace: Duration::from_millis(s.shutdown_grace_ms),
             mask_workers,
+            viewers: validate_viewers(&raw.viewers, env)?,
         },
         cameras,
     })
+}
+
+/// `[[viewer]]` logins: a username without a colon (HTTP Basic ends the
+/// username at the first one), used once, and a non-empty password from the
+/// file or from an environment variable.
+fn validate_viewers(raw: &[RawViewer], env: &dyn Fn(&str) -> Option<String>) -> Result<ViewerLogins, ConfigError> {
+    if raw.len() > MAX_VIEWER_LOGINS {
+        return Err(ConfigError::new("viewer", format!("{} logins, the limit is {MAX_VIEWER_LOGINS}", raw.len())));
+    }
+    let mut seen = HashSet::new();
+    let mut logins = Vec::with_capacity(raw.len());
+    for (i, v) in raw.iter().enumerate() {
+        let err = |k: &str, reason: String| ConfigError::new(format!("viewer[{i}].{k}"), reason);
+        let name = &v.username;
+        if name.is_empty() || name.len() > 64 || name.contains(':') || name.chars().any(char::is_control) {
+            return Err(err("username", "must be 1-64 characters without `:` or control characters".into()));
+        }
+        if !seen.insert(name.clone()) {
+            return Err(err("username", format!("`{name}` is used by two logins")));
+        }
+        let password = match (&v.password, &v.password_env) {
+            (Some(_), Some(_)) => return Err(err("password_env", "give password or password_env, not both".into())),
+            (Some(p), None) => p.clone(),
+            (None, Some(var)) => {
+                env(var).ok_or_else(|| err("password_env", format!("environment variable `{var}` is not set")))?
+            }
+            (None, None) => return Err(err("password", "a viewer needs password or password_env".into())),
+        };
+        if password.is_empty() {
+            return Err(err("password", "must not be empty".into()));
+        }
+        logins.push(ViewerLogin::new(name, &password));
+    }
+    Ok(ViewerLogins::new(logins))
 }
 
 fn valid_id(id: &str) -> bool {

@@ -18,6 +18,17 @@ pub struct RawConfig {
     pub pipeline: RawPipeline,
     #[serde(default, rename = "camera")]
     pub cameras: Vec<RawCamera>,
+    #[serde(default, rename = "viewer")]
+    pub viewers: Vec<RawViewer>,
+}
+
+/// A viewer login (`[[viewer]]`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawViewer {
+    pub username: String,
+    pub password: Option<String>,
+    pub password_env: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -219,3 +219,43 @@ fn colors_parse() {
     assert_eq!(parse_color("#ff80"), None);
     assert_eq!(parse_color("#gg8000"), None);
 }
+
+#[test]
+fn viewer_logins_load_from_the_file_or_the_environment() {
+    let text = format!(
+        "{MINIMAL}\n[[viewer]]\nusername = \"guard\"\npassword_env = \"GUARD_PW\"\n\n[[viewer]]\nusername = \"ops\"\npassword = \"in-file\"\n"
+    );
+    let env = |k: &str| (k == "GUARD_PW").then(|| "from-env".to_string());
+    let cfg = Config::from_toml(&text, &model_dir(), &env).unwrap();
+    let logins = &cfg.server.viewers;
+    assert_eq!(logins.len(), 2);
+    let basic = |up: &str| {
+        use base64::Engine as _;
+        let token = base64::engine::general_purpose::STANDARD.encode(up);
+        axum::http::HeaderValue::from_str(&format!("Basic {token}")).unwrap()
+    };
+    assert!(logins.accepts(Some(&basic("guard:from-env"))) && logins.accepts(Some(&basic("ops:in-file"))));
+    assert!(!format!("{cfg:?}").contains("from-env") && !format!("{cfg:?}").contains("in-file"), "no secret in Debug");
+    assert!(parse(MINIMAL).unwrap().server.viewers.is_empty(), "no [[viewer]]: no login asked");
+
+    let e = invalid(&text);
+    assert_eq!(e.key, "viewer[0].password_env");
+    assert!(e.reason.contains("GUARD_PW"), "{e}");
+    let one = |body: &str| invalid(&format!("{MINIMAL}\n[[viewer]]\n{body}"));
+    let e = one("username = \"a:b\"\npassword = \"x\"\n");
+    assert_eq!(e.key, "viewer[0].username");
+    let e = one("username = \"guard\"\n");
+    assert_eq!((e.key.as_str(), e.reason.contains("password")), ("viewer[0].password", true));
+    let e = one("username = \"guard\"\npassword = \"\"\n");
+    assert_eq!(e.key, "viewer[0].password");
+    let e = one("username = \"guard\"\npassword = \"x\"\npassword_env = \"Y\"\n");
+    assert_eq!(e.key, "viewer[0].password_env");
+    let e = invalid(&format!(
+        "{MINIMAL}\n[[viewer]]\nusername = \"g\"\npassword = \"x\"\n[[viewer]]\nusername = \"g\"\npassword = \"y\"\n"
+    ));
+    assert_eq!(e.key, "viewer[1].username");
+    match parse(&format!("{MINIMAL}\n[[viewer]]\nusername = \"g\"\npasword = \"x\"\n")) {
+        Err(FromTomlError::Syntax(m)) => assert!(m.contains("pasword"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+}

@@ -12,7 +12,11 @@
 //! | `/nphMotionJpeg`, `/axis-cgi/mjpg/video.cgi` | stream of the default camera (Panasonic, Axis URLs) |
 //! | `/SnapshotJPEG`, `/SnapShotJPEG`, `/axis-cgi/jpg/image.cgi` | snapshot of the default camera |
 //! | `/healthz`, `/readyz`, `/metrics` | liveness, readiness (JSON), Prometheus |
+//!
+//! With viewer logins configured, everything but `/healthz` and `/readyz`
+//! asks for them ([`auth`]).
 
+pub mod auth;
 mod health;
 pub mod listener;
 mod page;
@@ -22,8 +26,9 @@ mod tests;
 
 use crate::metrics::{CameraMetrics, Metrics};
 use crate::pipeline::{CameraStatus, Subscriber};
-use axum::Router;
+use auth::ViewerLogins;
 use axum::routing::get;
+use axum::{Router, middleware};
 use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
 use std::time::Duration;
@@ -59,6 +64,8 @@ pub struct AppState {
     pub shutdown: CancellationToken,
     /// Connections dropped because the viewer stopped reading.
     pub stalls: Arc<AtomicU64>,
+    /// Who may watch; empty = anyone.
+    pub logins: ViewerLogins,
 }
 
 impl AppState {
@@ -84,5 +91,6 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/healthz", get(health::healthz))
         .route("/readyz", get(health::readyz))
         .route("/metrics", get(health::metrics))
+        .layer(middleware::from_fn_with_state(Arc::clone(&state), auth::require_login))
         .with_state(state)
 }

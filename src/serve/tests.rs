@@ -25,11 +25,18 @@ struct Opts {
     per_camera: usize,
     global: usize,
     stall: Duration,
+    logins: ViewerLogins,
 }
 
 impl Default for Opts {
     fn default() -> Self {
-        Self { cameras: &["lobby", "dock"], per_camera: 4, global: 8, stall: Duration::from_secs(10) }
+        Self {
+            cameras: &["lobby", "dock"],
+            per_camera: 4,
+            global: 8,
+            stall: Duration::from_secs(10),
+            logins: ViewerLogins::default(),
+        }
     }
 }
 
@@ -58,6 +65,7 @@ async fn start(opts: Opts) -> Server {
         ready_max_frame_age: Duration::from_millis(500),
         shutdown: shutdown.clone(),
         stalls: Arc::clone(&stalls),
+        logins: opts.logins,
     });
     let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
     let base = format!("http://{}", listener.local_addr().unwrap());
@@ -379,6 +387,40 @@ async fn page_shows_every_camera() {
     let html = r.text().await.unwrap();
     assert!(html.contains(r#"src="/cameras/lobby/stream.mjpg""#));
     assert!(html.contains(r#"src="/cameras/dock/stream.mjpg""#));
+    s.shutdown.cancel();
+    s.task.await.unwrap();
+}
+
+#[tokio::test]
+async fn with_viewer_logins_everything_but_the_probes_asks_for_one() {
+    let logins = ViewerLogins::new(vec![auth::ViewerLogin::new("guard", "night:shift")]);
+    let mut s = start(Opts { logins, ..Opts::default() }).await;
+    s.publishers[0].publish(masked(90, 32, 32));
+    let c = client();
+    let get = |path: &str| c.get(format!("{}{path}", s.base));
+    for path in
+        ["/", "/cameras/lobby/stream.mjpg", "/cameras/lobby/snapshot.jpg", "/nphMotionJpeg", "/metrics", "/nope"]
+    {
+        let r = get(path).send().await.unwrap();
+        assert_eq!(r.status(), 401, "{path}");
+        assert_eq!(r.headers()["www-authenticate"], "Basic realm=\"respectful\", charset=\"UTF-8\"", "{path}");
+        let r = get(path).basic_auth("guard", Some("night")).send().await.unwrap();
+        assert_eq!(r.status(), 401, "{path}: wrong password");
+    }
+    let head = c.head(format!("{}/SnapshotJPEG", s.base)).send().await.unwrap();
+    assert_eq!(head.status(), 401, "HEAD too");
+    assert_eq!(get("/healthz").send().await.unwrap().status(), 200, "liveness needs no login");
+    assert_ne!(get("/readyz").send().await.unwrap().status(), 401, "readiness needs no login");
+
+    let r = get("/cameras/lobby/snapshot.jpg").basic_auth("guard", Some("night:shift")).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+    let r = get("/nphMotionJpeg").basic_auth("guard", Some("night:shift")).send().await.unwrap();
+    assert_eq!(r.status(), 200);
+    let mut parts = PartReader::new(r);
+    assert!(first_red(&parts.next_part().await.unwrap()).abs_diff(90) < 4);
+    let text = get("/metrics").basic_auth("guard", Some("night:shift")).send().await.unwrap().text().await.unwrap();
+    assert!(text.contains("respectful_viewer_login_failures_total 6"), "{text}");
+    drop(parts);
     s.shutdown.cancel();
     s.task.await.unwrap();
 }

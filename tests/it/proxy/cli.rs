@@ -104,9 +104,12 @@ async fn serve_pulls_a_camera_and_exits_cleanly_on_sigterm() {
         .await;
     let dir = dir_with_model("serve");
     let url = cam.url("/nphMotionJpeg?Resolution=640x480");
-    let config = write(&dir, "serve.toml", &config_text(url.as_str(), ""));
+    // With a viewer login whose password comes from the environment.
+    let logins = "\n[[viewer]]\nusername = \"guard\"\npassword_env = \"RESPECTFUL_TEST_VIEWER_PW\"\n";
+    let config = write(&dir, "serve.toml", &(config_text(url.as_str(), "") + logins));
     let child = Command::new(env!("CARGO_BIN_EXE_respectful"))
         .args(["serve", "--config", config.to_str().unwrap()])
+        .env("RESPECTFUL_TEST_VIEWER_PW", "pw-for-guard")
         .env("RUST_LOG", "info")
         .env("NO_COLOR", "1")
         .stdout(Stdio::null())
@@ -128,7 +131,11 @@ async fn serve_pulls_a_camera_and_exits_cleanly_on_sigterm() {
     });
     let base = tokio::task::spawn_blocking(move || rx.recv_timeout(super::LIMIT)).await.unwrap().unwrap();
     let client = reqwest::Client::builder().no_proxy().build().unwrap();
-    let mut viewer = crate::support::mjpeg::MjpegReader::open(&client, &format!("{base}/nphMotionJpeg")).await;
+    let anonymous = client.get(format!("{base}/nphMotionJpeg")).send().await.unwrap();
+    assert_eq!(anonymous.status(), 401, "the [[viewer]] login is asked for");
+    assert_eq!(client.get(format!("{base}/healthz")).send().await.unwrap().status(), 200);
+    let with_login = base.replacen("http://", "http://guard:pw-for-guard@", 1);
+    let mut viewer = crate::support::mjpeg::MjpegReader::open(&client, &format!("{with_login}/nphMotionJpeg")).await;
     let part = viewer.next_within(super::LIMIT).await.unwrap();
     assert!(matches!(
         super::scene::check_served(fixture(), &part.body, "served by the binary"),

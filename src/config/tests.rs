@@ -73,7 +73,7 @@ fn documented_example_shows_every_parameter() {
 #[test]
 fn shipped_configs_are_valid() {
     let repo = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let env = |k: &str| (k == "LOBBY_CAMERA_PASSWORD").then(|| "x".to_string());
+    let env = |k: &str| ["LOBBY_CAMERA_PASSWORD", "RESPECTFUL_GUARD_PASSWORD"].contains(&k).then(|| "x".to_string());
     let cfg = Config::from_toml(include_str!("../../config/respectful.toml"), &repo.join("config"), &env).unwrap();
     assert!(cfg.cameras[0].model_path.is_file());
     // compose.toml's model path is relative to /etc/respectful in the image,
@@ -81,6 +81,7 @@ fn shipped_configs_are_valid() {
     let cfg = Config::from_toml(include_str!("../../docker/compose.toml"), repo, &env).unwrap();
     assert_eq!(cfg.server.listen.port(), 8080);
     assert!(cfg.cameras[0].credentials.is_some());
+    assert_eq!(cfg.server.viewers.len(), 1, "published beyond the host: viewers log in");
 }
 
 #[test]

@@ -239,6 +239,7 @@ impl Proxy {
             stall_timeout: self.server.viewer_stall_timeout,
             shutdown_grace: self.server.shutdown_grace,
             stalls: Arc::clone(&self.state.stalls),
+            tls: self.server.tls.clone(),
         };
         serve::serve(listener, serve::router(Arc::clone(&self.state)), options, self.shutdown.clone()).await;
         self.stop().await;

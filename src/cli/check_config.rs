@@ -16,6 +16,7 @@ pub fn run(args: CheckConfigArgs) -> anyhow::Result<()> {
     let config = Config::load(&args.config)?;
     println!("{}: OK", args.config.display());
     println!("listen {}; default camera {}", config.server.listen, config.server.default_camera);
+    println!("{}", if config.server.tls.is_some() { "HTTPS (server.tls_cert)" } else { "plain HTTP" });
     match config.server.viewers.len() {
         0 => println!("viewers: no login asked (anyone who can reach {} can watch)", config.server.listen),
         n => println!("viewers: {n} login(s), HTTP Basic on every URL but /healthz and /readyz"),

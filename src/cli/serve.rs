@@ -39,13 +39,17 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         let addr = listener.local_addr().context("reading the listening address")?;
         let shutdown = CancellationToken::new();
         let proxy = Proxy::start(&config, locators, Arc::new(Metrics::new()), default_codec(), shutdown.clone())?;
-        tracing::info!(cameras = config.cameras.len(), "serving masked streams on http://{addr}/");
+        let scheme = if config.server.tls.is_some() { "https" } else { "http" };
+        tracing::info!(cameras = config.cameras.len(), "serving masked streams on {scheme}://{addr}/");
         match config.server.viewers.len() {
             0 if !addr.ip().is_loopback() => tracing::warn!(
                 "no [[viewer]] login is configured: anyone who can reach {addr} can watch the masked cameras"
             ),
             0 => {}
             n => tracing::info!(logins = n, "viewers must log in (HTTP Basic) except on /healthz and /readyz"),
+        }
+        if !config.server.viewers.is_empty() && config.server.tls.is_none() && !addr.ip().is_loopback() {
+            tracing::warn!("viewer passwords cross the network in the clear: set server.tls_cert and tls_key");
         }
         let signal_token = shutdown.clone();
         tokio::spawn(async move {

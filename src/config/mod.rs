@@ -14,6 +14,7 @@ pub use crate::ingest::{Credentials, SourceMode};
 use crate::masking::{FaceMapping, MarkerPreset};
 use crate::params::Params;
 use crate::serve::auth::{ViewerLogin, ViewerLogins};
+use crate::serve::tls::{TlsError, TlsSettings};
 use image::Rgb;
 use raw::{RawCamera, RawConfig, RawPipeline, RawViewer};
 use std::collections::HashSet;
@@ -140,6 +141,8 @@ pub struct ServerConfig {
     pub mask_workers: usize,
     /// Who may watch (`[[viewer]]`); empty = no login asked.
     pub viewers: ViewerLogins,
+    /// Serve HTTPS with this certificate (`tls_cert`, `tls_key`); `None` = HTTP.
+    pub tls: Option<TlsSettings>,
 }
 
 #[derive(Debug, Clone)]
@@ -236,6 +239,7 @@ impl Config {
             shutdown_grace: Duration::from_millis(defaults.shutdown_grace_ms),
             mask_workers: default_mask_workers(),
             viewers: ViewerLogins::default(),
+            tls: None,
         };
         let camera = CameraConfig {
             id: "demo".into(),
@@ -330,9 +334,32 @@ fn validate(raw: RawConfig, base_dir: &Path, env: &dyn Fn(&str) -> Option<String
             shutdown_grace: Duration::from_millis(s.shutdown_grace_ms),
             mask_workers,
             viewers: validate_viewers(&raw.viewers, env)?,
+            tls: validate_tls(s, base_dir)?,
         },
         cameras,
     })
+}
+
+/// `server.tls_cert` and `server.tls_key`: both or neither, relative to the
+/// config file, loaded now so that a bad pair stops the start.
+fn validate_tls(s: &raw::RawServer, base_dir: &Path) -> Result<Option<TlsSettings>, ConfigError> {
+    match (&s.tls_cert, &s.tls_key) {
+        (None, None) => Ok(None),
+        (Some(_), None) => Err(ConfigError::new("server.tls_key", "tls_cert is set, so tls_key is needed too")),
+        (None, Some(_)) => Err(ConfigError::new("server.tls_cert", "tls_key is set, so tls_cert is needed too")),
+        (Some(cert), Some(key)) => {
+            let (cert, key) = (base_dir.join(cert), base_dir.join(key));
+            TlsSettings::load(&cert, &key).map(Some).map_err(|e| {
+                // A key that does not fit the certificate is the key's fault.
+                let about_cert = match &e {
+                    TlsError::NoCertificate { .. } | TlsError::BadCertificate { .. } => true,
+                    TlsError::Read { path, .. } | TlsError::TooLarge { path } => *path == cert.display().to_string(),
+                    TlsError::NoKey { .. } | TlsError::Config(_) => false,
+                };
+                ConfigError::new(if about_cert { "server.tls_cert" } else { "server.tls_key" }, e.to_string())
+            })
+        }
+    }
 }
 
 /// `[[viewer]]` logins: a username without a colon (HTTP Basic ends the

@@ -43,6 +43,9 @@ pub struct RawServer {
     pub shutdown_grace_ms: u64,
     /// 0 = one per available core.
     pub mask_workers: usize,
+    /// PEM certificate chain and private key: serve HTTPS instead of HTTP.
+    pub tls_cert: Option<String>,
+    pub tls_key: Option<String>,
 }
 
 impl Default for RawServer {
@@ -56,6 +59,8 @@ impl Default for RawServer {
             ready_max_frame_age_ms: 3_000,
             shutdown_grace_ms: 5_000,
             mask_workers: 0,
+            tls_cert: None,
+            tls_key: None,
         }
     }
 }

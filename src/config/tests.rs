@@ -260,3 +260,29 @@ fn viewer_logins_load_from_the_file_or_the_environment() {
         other => panic!("{other:?}"),
     }
 }
+
+#[test]
+fn tls_needs_both_files_and_a_matching_pair() {
+    let dir = model_dir();
+    let (cert, key) = crate::serve::tls::tests::self_signed();
+    std::fs::write(dir.join("cert.pem"), &cert).unwrap();
+    std::fs::write(dir.join("key.pem"), &key).unwrap();
+    std::fs::write(dir.join("other-key.pem"), crate::serve::tls::tests::self_signed().1).unwrap();
+    let with = |server: &str| format!("[server]\n{server}\n{MINIMAL}");
+    let cfg = parse(&with("tls_cert = \"cert.pem\"\ntls_key = \"key.pem\"")).unwrap();
+    assert!(cfg.server.tls.is_some());
+    assert!(!format!("{cfg:?}").contains("PRIVATE KEY"), "no key in Debug");
+    assert!(parse(MINIMAL).unwrap().server.tls.is_none());
+    let cases = [
+        ("tls_cert = \"cert.pem\"", "server.tls_key"),
+        ("tls_key = \"key.pem\"", "server.tls_cert"),
+        ("tls_cert = \"missing.pem\"\ntls_key = \"key.pem\"", "server.tls_cert"),
+        ("tls_cert = \"key.pem\"\ntls_key = \"key.pem\"", "server.tls_cert"),
+        ("tls_cert = \"cert.pem\"\ntls_key = \"cert.pem\"", "server.tls_key"),
+        ("tls_cert = \"cert.pem\"\ntls_key = \"other-key.pem\"", "server.tls_key"),
+    ];
+    for (server, key) in cases {
+        let e = invalid(&with(server));
+        assert_eq!(e.key, key, "{server}: {e}");
+    }
+}

@@ -10,7 +10,7 @@
 //!
 //! Only a SHA-256 of each password is kept in memory, and the check takes
 //! the same time whichever byte differs. Basic sends the password in the
-//! clear: across an untrusted network, put TLS in front (a reverse proxy).
+//! clear: across an untrusted network, serve HTTPS ([`super::tls`]).
 
 use super::AppState;
 use axum::extract::{Request, State};

@@ -8,9 +8,10 @@
 //! Graceful shutdown stops accepting, lets stream bodies end themselves
 //! (they watch the same shutdown token) and waits up to a grace period.
 
+use super::tls::TlsSettings;
 use axum::Router;
 use hyper_util::rt::TokioIo;
-use hyper_util::server::graceful::GracefulShutdown;
+use hyper_util::server::graceful::{GracefulShutdown, Watcher};
 use hyper_util::service::TowerToHyperService;
 use std::future::Future;
 use std::io;
@@ -112,13 +113,19 @@ pub struct ListenOptions {
     pub shutdown_grace: Duration,
     /// Counts connections dropped by the stall guard.
     pub stalls: Arc<AtomicU64>,
+    /// Serve HTTPS with this certificate instead of plain HTTP.
+    pub tls: Option<TlsSettings>,
 }
+
+/// Longest a client may take to finish the TLS handshake.
+pub const TLS_HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
 
 /// Serves `router` on `listener` until `shutdown` is cancelled, then waits
 /// up to the grace period for open connections.
 pub async fn serve(listener: TcpListener, router: Router, options: ListenOptions, shutdown: CancellationToken) {
     let graceful = GracefulShutdown::new();
     let service = TowerToHyperService::new(router);
+    let acceptor = options.tls.as_ref().map(TlsSettings::acceptor);
     loop {
         let (stream, _peer) = tokio::select! {
             biased;
@@ -134,22 +141,49 @@ pub async fn serve(listener: TcpListener, router: Router, options: ListenOptions
             },
         };
         let _ = stream.set_nodelay(true);
-        let io = TokioIo::new(StallGuard::new(stream, options.stall_timeout, Arc::clone(&options.stalls)));
-        let conn = hyper::server::conn::http1::Builder::new()
-            .max_buf_size(MAX_REQUEST_HEAD_BYTES.max(8192))
-            .header_read_timeout(Duration::from_secs(10))
-            .timer(hyper_util::rt::TokioTimer::new())
-            .serve_connection(io, service.clone());
-        let conn = graceful.watch(conn);
-        tokio::spawn(async move {
-            if let Err(e) = conn.await {
-                tracing::debug!(error = %e, "connection ended with an error");
+        let (service, watcher, stalls) = (service.clone(), graceful.watcher(), Arc::clone(&options.stalls));
+        let stall_timeout = options.stall_timeout;
+        match &acceptor {
+            None => {
+                tokio::spawn(serve_connection(StallGuard::new(stream, stall_timeout, stalls), service, watcher));
             }
-        });
+            Some(acceptor) => {
+                // The handshake runs in the connection's task, so a slow
+                // client cannot hold up the accept loop.
+                let (acceptor, shutdown) = (acceptor.clone(), shutdown.clone());
+                tokio::spawn(async move {
+                    let handshake = tokio::time::timeout(TLS_HANDSHAKE_TIMEOUT, acceptor.accept(stream));
+                    let tls = tokio::select! {
+                        _ = shutdown.cancelled() => return,
+                        done = handshake => match done {
+                            Ok(Ok(tls)) => tls,
+                            Ok(Err(e)) => return tracing::debug!(error = %e, "TLS handshake failed"),
+                            Err(_) => return tracing::debug!("TLS handshake timed out"),
+                        },
+                    };
+                    serve_connection(StallGuard::new(tls, stall_timeout, stalls), service, watcher).await;
+                });
+            }
+        }
     }
     drop(listener);
     tokio::select! {
         _ = graceful.shutdown() => tracing::debug!("all connections closed"),
         _ = tokio::time::sleep(options.shutdown_grace) => tracing::warn!("connections still open after the grace period"),
+    }
+}
+
+/// One HTTP/1.1 connection over `io`, watched for graceful shutdown.
+async fn serve_connection<IO>(io: StallGuard<IO>, service: TowerToHyperService<Router>, watcher: Watcher)
+where
+    IO: AsyncRead + AsyncWrite + Unpin + Send + 'static,
+{
+    let conn = hyper::server::conn::http1::Builder::new()
+        .max_buf_size(MAX_REQUEST_HEAD_BYTES.max(8192))
+        .header_read_timeout(Duration::from_secs(10))
+        .timer(hyper_util::rt::TokioTimer::new())
+        .serve_connection(TokioIo::new(io), service);
+    if let Err(e) = watcher.watch(conn).await {
+        tracing::debug!(error = %e, "connection ended with an error");
     }
 }

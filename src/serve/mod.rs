@@ -23,6 +23,7 @@ mod page;
 mod stream;
 #[cfg(test)]
 mod tests;
+pub mod tls;
 
 use crate::metrics::{CameraMetrics, Metrics};
 use crate::pipeline::{CameraStatus, Subscriber};

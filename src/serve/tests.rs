@@ -26,6 +26,7 @@ struct Opts {
     global: usize,
     stall: Duration,
     logins: ViewerLogins,
+    tls: Option<super::tls::TlsSettings>,
 }
 
 impl Default for Opts {
@@ -36,6 +37,7 @@ impl Default for Opts {
             global: 8,
             stall: Duration::from_secs(10),
             logins: ViewerLogins::default(),
+            tls: None,
         }
     }
 }
@@ -68,8 +70,10 @@ async fn start(opts: Opts) -> Server {
         logins: opts.logins,
     });
     let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
-    let base = format!("http://{}", listener.local_addr().unwrap());
-    let options = ListenOptions { stall_timeout: opts.stall, shutdown_grace: Duration::from_secs(5), stalls };
+    let scheme = if opts.tls.is_some() { "https" } else { "http" };
+    let base = format!("{scheme}://{}", listener.local_addr().unwrap());
+    let options =
+        ListenOptions { stall_timeout: opts.stall, shutdown_grace: Duration::from_secs(5), stalls, tls: opts.tls };
     let task = tokio::spawn(serve(listener, router(Arc::clone(&state)), options, shutdown.clone()));
     Server { base, publishers, state, shutdown, task }
 }
@@ -423,4 +427,47 @@ async fn with_viewer_logins_everything_but_the_probes_asks_for_one() {
     drop(parts);
     s.shutdown.cancel();
     s.task.await.unwrap();
+}
+
+#[tokio::test]
+async fn with_a_certificate_it_serves_https_only() {
+    let dir = std::env::temp_dir().join(format!("respectful-serve-tls-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (cert, key) = super::tls::tests::self_signed();
+    std::fs::write(dir.join("cert.pem"), &cert).unwrap();
+    std::fs::write(dir.join("key.pem"), &key).unwrap();
+    let tls = super::tls::TlsSettings::load(&dir.join("cert.pem"), &dir.join("key.pem")).unwrap();
+    let logins = ViewerLogins::new(vec![auth::ViewerLogin::new("guard", "pw")]);
+    let mut s = start(Opts { tls: Some(tls), logins, ..Opts::default() }).await;
+    assert!(s.base.starts_with("https://"));
+    s.publishers[0].publish(masked(50, 32, 32));
+    let trusting = reqwest::Client::builder()
+        .no_proxy()
+        .add_root_certificate(reqwest::Certificate::from_pem(cert.as_bytes()).unwrap())
+        .build()
+        .unwrap();
+    let r = trusting.get(format!("{}/cameras/lobby/stream.mjpg", s.base)).basic_auth("guard", Some("pw")).send();
+    let r = r.await.unwrap();
+    assert_eq!(r.status(), 200);
+    let mut parts = PartReader::new(r);
+    assert!(first_red(&parts.next_part().await.unwrap()).abs_diff(50) < 4, "a masked frame over TLS");
+    s.publishers[0].publish(masked(60, 32, 32));
+    assert!(first_red(&parts.next_part().await.unwrap()).abs_diff(60) < 4);
+    let health = trusting.get(format!("{}/healthz", s.base)).send().await.unwrap();
+    assert_eq!(health.status(), 200);
+
+    // Plain HTTP on the same port gets no answer; an untrusted certificate is refused.
+    let plain = s.base.replacen("https://", "http://", 1);
+    assert!(client().get(format!("{plain}/healthz")).send().await.is_err(), "no plain HTTP");
+    assert!(client().get(format!("{}/healthz", s.base)).send().await.is_err(), "the self-signed cert is not trusted");
+    // A client that never finishes its handshake does not hold up others.
+    let stuck = tokio::net::TcpStream::connect(s.base.trim_start_matches("https://")).await.unwrap();
+    assert_eq!(trusting.get(format!("{}/healthz", s.base)).send().await.unwrap().status(), 200);
+    // Shutdown ends the open stream.
+    s.shutdown.cancel();
+    tokio::time::timeout(Duration::from_secs(10), async { while parts.next_part().await.is_some() {} })
+        .await
+        .expect("the TLS stream ends on shutdown");
+    s.task.await.unwrap();
+    drop(stuck);
 }

@@ -95,7 +95,7 @@ impl Drop for Guard {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn serve_pulls_a_camera_and_exits_cleanly_on_sigterm() {
+async fn serve_pulls_a_camera_over_https_with_a_login_and_exits_cleanly_on_sigterm() {
     let cam = FakeCamera::builder()
         .style(Style::Panasonic)
         .frames(fixture().camera_jpegs())
@@ -104,9 +104,15 @@ async fn serve_pulls_a_camera_and_exits_cleanly_on_sigterm() {
         .await;
     let dir = dir_with_model("serve");
     let url = cam.url("/nphMotionJpeg?Resolution=640x480");
-    // With a viewer login whose password comes from the environment.
+    // Over HTTPS, with a viewer login whose password comes from the environment.
+    let key = rcgen::KeyPair::generate().unwrap();
+    let cert = rcgen::CertificateParams::new(vec!["127.0.0.1".into()]).unwrap().self_signed(&key).unwrap();
+    write(&dir, "cert.pem", &cert.pem());
+    write(&dir, "key.pem", &key.serialize_pem());
+    let tls = "tls_cert = \"cert.pem\"\ntls_key = \"key.pem\"\n";
     let logins = "\n[[viewer]]\nusername = \"guard\"\npassword_env = \"RESPECTFUL_TEST_VIEWER_PW\"\n";
-    let config = write(&dir, "serve.toml", &(config_text(url.as_str(), "") + logins));
+    let text = config_text(url.as_str(), "").replacen("[server]\n", &format!("[server]\n{tls}"), 1) + logins;
+    let config = write(&dir, "serve.toml", &text);
     let child = Command::new(env!("CARGO_BIN_EXE_respectful"))
         .args(["serve", "--config", config.to_str().unwrap()])
         .env("RESPECTFUL_TEST_VIEWER_PW", "pw-for-guard")
@@ -117,24 +123,25 @@ async fn serve_pulls_a_camera_and_exits_cleanly_on_sigterm() {
         .spawn()
         .unwrap();
     let mut guard = Guard(child);
-    // The address is in the log line "serving masked streams on http://ADDR/".
+    // The address is in the log line "serving masked streams on https://ADDR/".
     let stderr = guard.0.stderr.take().unwrap();
     let (tx, rx) = std::sync::mpsc::channel();
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if let Some(i) = line.find("serving masked streams on http://") {
-                let rest = &line[i + "serving masked streams on http://".len()..];
+            if let Some(i) = line.find("serving masked streams on https://") {
+                let rest = &line[i + "serving masked streams on https://".len()..];
                 let addr: String = rest.chars().take_while(|c| c.is_ascii_digit() || *c == '.' || *c == ':').collect();
-                let _ = tx.send(format!("http://{addr}"));
+                let _ = tx.send(format!("https://{addr}"));
             }
         }
     });
     let base = tokio::task::spawn_blocking(move || rx.recv_timeout(super::LIMIT)).await.unwrap().unwrap();
-    let client = reqwest::Client::builder().no_proxy().build().unwrap();
+    let trusted = reqwest::Certificate::from_pem(cert.pem().as_bytes()).unwrap();
+    let client = reqwest::Client::builder().no_proxy().add_root_certificate(trusted).build().unwrap();
     let anonymous = client.get(format!("{base}/nphMotionJpeg")).send().await.unwrap();
     assert_eq!(anonymous.status(), 401, "the [[viewer]] login is asked for");
     assert_eq!(client.get(format!("{base}/healthz")).send().await.unwrap().status(), 200);
-    let with_login = base.replacen("http://", "http://guard:pw-for-guard@", 1);
+    let with_login = base.replacen("https://", "https://guard:pw-for-guard@", 1);
     let mut viewer = crate::support::mjpeg::MjpegReader::open(&client, &format!("{with_login}/nphMotionJpeg")).await;
     let part = viewer.next_within(super::LIMIT).await.unwrap();
     assert!(matches!(

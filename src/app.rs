@@ -145,6 +145,7 @@ pub fn camera_source(cam: &CameraConfig) -> CameraSource {
         read_idle_timeout: cam.read_idle_timeout,
         backoff: BackoffPolicy { initial_delay: cam.backoff_initial, max_delay: cam.backoff_max },
         caps: MultipartCaps { max_part_bytes: cam.pipeline.limits.max_encoded_bytes, ..MultipartCaps::default() },
+        tls: cam.tls.clone(),
     }
 }
 

@@ -48,6 +48,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             0 => {}
             n => tracing::info!(logins = n, "viewers must log in (HTTP Basic) except on /healthz and /readyz"),
         }
+        for cam in config.cameras.iter().filter(|c| !c.tls.verify) {
+            tracing::warn!(camera = %cam.id, "tls_verify = false: any certificate is accepted for this camera");
+        }
         if !config.server.viewers.is_empty() && config.server.tls.is_none() && !addr.ip().is_loopback() {
             tracing::warn!("viewer passwords cross the network in the clear: set server.tls_cert and tls_key");
         }

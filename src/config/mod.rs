@@ -9,6 +9,7 @@
 pub mod raw;
 
 use crate::codec::DecodeLimits;
+use crate::ingest::CameraTls;
 use crate::ingest::redact::redact_url;
 pub use crate::ingest::{Credentials, SourceMode};
 use crate::masking::{FaceMapping, MarkerPreset};
@@ -153,6 +154,8 @@ pub struct CameraConfig {
     pub url: CameraUrl,
     pub mode: SourceMode,
     pub credentials: Option<Credentials>,
+    /// Trust for an `https://` camera (`tls_ca`, `tls_verify`).
+    pub tls: CameraTls,
     pub connect_timeout: Duration,
     pub read_idle_timeout: Duration,
     pub backoff_initial: Duration,
@@ -246,6 +249,7 @@ impl Config {
             url: CameraUrl::new(camera_url),
             mode: SourceMode::Stream,
             credentials: None,
+            tls: CameraTls::default(),
             connect_timeout: Duration::from_millis(DEFAULT_CONNECT_TIMEOUT_MS),
             read_idle_timeout: Duration::from_millis(DEFAULT_READ_IDLE_TIMEOUT_MS),
             backoff_initial: Duration::from_millis(DEFAULT_BACKOFF_INITIAL_MS),
@@ -338,6 +342,44 @@ fn validate(raw: RawConfig, base_dir: &Path, env: &dyn Fn(&str) -> Option<String
         },
         cameras,
     })
+}
+
+/// A camera's `tls_ca` (PEM certificates to trust, relative to the config
+/// file) and `tls_verify`; both only for an `https://` URL.
+fn validate_camera_tls(
+    rc: &RawCamera,
+    url: &reqwest::Url,
+    base_dir: &Path,
+    err: &dyn Fn(&str, String) -> ConfigError,
+) -> Result<CameraTls, ConfigError> {
+    if url.scheme() != "https" {
+        for (key, set) in [("tls_ca", rc.tls_ca.is_some()), ("tls_verify", rc.tls_verify.is_some())] {
+            if set {
+                return Err(err(key, "only applies to an https:// camera URL".into()));
+            }
+        }
+        return Ok(CameraTls::default());
+    }
+    let verify = rc.tls_verify.unwrap_or(true);
+    let Some(ca) = &rc.tls_ca else {
+        return Ok(CameraTls { extra_roots: Vec::new(), verify });
+    };
+    if !verify {
+        return Err(err("tls_ca", "has no effect with tls_verify = false; drop one of them".into()));
+    }
+    let path = base_dir.join(ca);
+    let name = path.display().to_string();
+    let len = std::fs::metadata(&path).map_err(|e| err("tls_ca", format!("{name}: {e}")))?.len();
+    if len > crate::serve::tls::MAX_PEM_BYTES {
+        return Err(err("tls_ca", format!("{name}: larger than {} bytes", crate::serve::tls::MAX_PEM_BYTES)));
+    }
+    let pem = std::fs::read(&path).map_err(|e| err("tls_ca", format!("{name}: {e}")))?;
+    let roots = reqwest::Certificate::from_pem_bundle(&pem)
+        .map_err(|_| err("tls_ca", format!("{name}: not a PEM certificate bundle")))?;
+    if roots.is_empty() {
+        return Err(err("tls_ca", format!("{name}: no PEM certificate in it")));
+    }
+    Ok(CameraTls { extra_roots: roots, verify })
 }
 
 /// `server.tls_cert` and `server.tls_key`: both or neither, relative to the
@@ -441,6 +483,8 @@ fn validate_camera(
         (None, None) => from_url,
     };
 
+    let tls = validate_camera_tls(rc, &url, base_dir, &err)?;
+
     let mode = match rc.mode.as_deref().unwrap_or("stream") {
         "stream" => {
             if rc.snapshot_interval_ms.is_some() {
@@ -517,6 +561,7 @@ fn validate_camera(
         url: CameraUrl::new(url),
         mode,
         credentials,
+        tls,
         connect_timeout,
         read_idle_timeout,
         backoff_initial,

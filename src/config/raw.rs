@@ -116,6 +116,10 @@ pub struct RawCamera {
     #[serde(default)]
     pub password_env: Option<String>,
     #[serde(default)]
+    pub tls_ca: Option<String>,
+    #[serde(default)]
+    pub tls_verify: Option<bool>,
+    #[serde(default)]
     pub connect_timeout_ms: Option<u64>,
     #[serde(default)]
     pub read_idle_timeout_ms: Option<u64>,

@@ -286,3 +286,31 @@ fn tls_needs_both_files_and_a_matching_pair() {
         assert_eq!(e.key, key, "{server}: {e}");
     }
 }
+
+#[test]
+fn an_https_camera_may_trust_its_own_certificate_or_skip_verification() {
+    let dir = model_dir();
+    let (cert, _) = crate::serve::tls::tests::self_signed();
+    std::fs::write(dir.join("camera.pem"), &cert).unwrap();
+    std::fs::write(dir.join("empty.pem"), "").unwrap();
+    let https = MINIMAL.replace("http://127.0.0.1:9/", "https://127.0.0.1:9/");
+    let with = |text: &str, keys: &str| text.replace("model =", &format!("{keys}\nmodel ="));
+    let cam = |text: &str| parse(text).unwrap().cameras.remove(0);
+    assert!(cam(&https).tls.verify && cam(&https).tls.extra_roots.is_empty());
+    let c = cam(&with(&https, "tls_ca = \"camera.pem\""));
+    assert_eq!((c.tls.extra_roots.len(), c.tls.verify), (1, true));
+    let c = cam(&with(&https, "tls_verify = false"));
+    assert!(!c.tls.verify);
+    let cases = [
+        (with(MINIMAL, "tls_ca = \"camera.pem\""), "tls_ca", "https://"),
+        (with(MINIMAL, "tls_verify = false"), "tls_verify", "https://"),
+        (with(&https, "tls_ca = \"missing.pem\""), "tls_ca", "missing.pem"),
+        (with(&https, "tls_ca = \"empty.pem\""), "tls_ca", "no PEM certificate"),
+        (with(&https, "tls_ca = \"camera.pem\"\ntls_verify = false"), "tls_ca", "no effect"),
+    ];
+    for (text, key, reason) in cases {
+        let e = invalid(&text);
+        assert_eq!(e.key, format!("camera[0] (lobby).{key}"), "{e}");
+        assert!(e.reason.contains(reason), "{e}");
+    }
+}

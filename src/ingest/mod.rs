@@ -15,6 +15,7 @@ pub mod redact;
 pub use auth::Credentials;
 pub use backoff::BackoffPolicy;
 pub use client::{
-    CameraSource, DisconnectReason, FrameSink, IngestObserver, NoopObserver, Resolution, SourceMode, Vendor, run_camera,
+    CameraSource, CameraTls, DisconnectReason, FrameSink, IngestObserver, NoopObserver, Resolution, SourceMode, Vendor,
+    run_camera,
 };
 pub use multipart::{DropReason, MultipartCaps};

@@ -417,3 +417,47 @@ async fn shutdown_ends_a_backoff_wait_promptly() {
     let observer = run.stop().await;
     assert!(matches!(observer.reasons()[0], DisconnectReason::Request(_)), "{:?}", observer.reasons());
 }
+
+/// A camera serving HTTPS with a self-signed certificate for 127.0.0.1: its PEM.
+async fn https_camera(jpegs: Vec<Vec<u8>>) -> (FakeCamera, String) {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("it-ingest-tls");
+    std::fs::create_dir_all(&dir).unwrap();
+    let key = rcgen::KeyPair::generate().unwrap();
+    let cert = rcgen::CertificateParams::new(vec!["127.0.0.1".into()]).unwrap().self_signed(&key).unwrap();
+    let (c, k) =
+        (dir.join(format!("cert-{}.pem", std::process::id())), dir.join(format!("key-{}.pem", std::process::id())));
+    std::fs::write(&c, cert.pem()).unwrap();
+    std::fs::write(&k, key.serialize_pem()).unwrap();
+    let tls = respectful::serve::tls::TlsSettings::load(&c, &k).unwrap();
+    (FakeCamera::builder().style(Style::Axis).frames(jpegs).tls(tls).start().await, cert.pem())
+}
+
+#[tokio::test]
+async fn an_https_camera_needs_its_certificate_trusted() {
+    let jpegs = jpeg_frames(3, 64, 48);
+    let (cam, cert_pem) = https_camera(jpegs.clone()).await;
+    let url = cam.url("/axis-cgi/mjpg/video.cgi");
+    assert_eq!(url.scheme(), "https");
+
+    // The system's roots do not know a camera's own certificate: refused, retried, nothing delivered.
+    let run = start(source(url.clone(), SourceMode::Stream));
+    run.wait_until("two refusals", |o| o.reasons().len() >= 2).await;
+    let observer = run.stop().await;
+    assert!(!observer.events().contains(&Obs::Frame));
+    assert!(observer.reasons().iter().all(|r| matches!(r, DisconnectReason::Request(_))), "{:?}", observer.reasons());
+
+    // Trusted as an extra root (`tls_ca`): the frames arrive intact.
+    let mut s = source(url.clone(), SourceMode::Stream);
+    s.tls.extra_roots = vec![reqwest::Certificate::from_pem(cert_pem.as_bytes()).unwrap()];
+    let mut run = start(s);
+    let frames = run.frames(4).await;
+    assert_eq!(frames[0].jpeg, jpegs[0]);
+    run.stop().await;
+
+    // Verification off (`tls_verify = false`): also delivered.
+    let mut s = source(url, SourceMode::Stream);
+    s.tls.verify = false;
+    let mut run = start(s);
+    assert_eq!(run.frames(2).await.len(), 2);
+    run.stop().await;
+}

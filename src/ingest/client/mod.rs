@@ -64,6 +64,26 @@ pub struct CameraSource {
     pub backoff: BackoffPolicy,
     /// `caps.max_part_bytes` bounds every frame, in both modes.
     pub caps: MultipartCaps,
+    /// How an `https://` camera's certificate is checked.
+    pub tls: CameraTls,
+}
+
+/// Trust for an `https://` camera. Cameras often present a certificate of
+/// their own making: give it (or the CA that signed it) as an extra root,
+/// or, as a last resort, turn verification off.
+#[derive(Debug, Clone)]
+pub struct CameraTls {
+    /// Trusted in addition to the system's roots.
+    pub extra_roots: Vec<reqwest::Certificate>,
+    /// false accepts any certificate for any host: the connection is
+    /// encrypted but anyone on the path can impersonate the camera.
+    pub verify: bool,
+}
+
+impl Default for CameraTls {
+    fn default() -> Self {
+        Self { extra_roots: Vec::new(), verify: true }
+    }
 }
 
 impl CameraSource {
@@ -77,6 +97,7 @@ impl CameraSource {
             read_idle_timeout: DEFAULT_READ_IDLE_TIMEOUT,
             backoff: BackoffPolicy::default(),
             caps: MultipartCaps::default(),
+            tls: CameraTls::default(),
         }
     }
 }

@@ -51,7 +51,12 @@ impl Ingest {
         if let Some(client) = &self.http {
             return Ok(client.clone());
         }
-        let client = reqwest::Client::builder()
+        let tls = &self.source.tls;
+        let mut builder = reqwest::Client::builder().danger_accept_invalid_certs(!tls.verify);
+        for root in &tls.extra_roots {
+            builder = builder.add_root_certificate(root.clone());
+        }
+        let client = builder
             .no_proxy()
             .connect_timeout(self.source.connect_timeout)
             .redirect(reqwest::redirect::Policy::none())

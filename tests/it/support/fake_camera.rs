@@ -15,8 +15,9 @@ use std::net::SocketAddr;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncWrite};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
-use tokio::net::{TcpListener, TcpStream};
+use tokio::net::TcpListener;
 
 /// How the camera frames its answer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -83,9 +84,17 @@ pub struct FakeCameraBuilder {
     stall_after: Option<u64>,
     status: Option<u16>,
     retire_nonces: bool,
+    /// Serve HTTPS with this certificate.
+    tls: Option<respectful::serve::tls::TlsSettings>,
 }
 
 impl FakeCameraBuilder {
+    /// Serve HTTPS (the camera's own certificate).
+    pub fn tls(mut self, tls: respectful::serve::tls::TlsSettings) -> Self {
+        self.tls = Some(tls);
+        self
+    }
+
     pub fn style(mut self, style: Style) -> Self {
         self.style = style;
         self
@@ -149,17 +158,28 @@ impl FakeCameraBuilder {
         let listener = TcpListener::bind("127.0.0.1:0").await.expect("bind loopback");
         let addr = listener.local_addr().expect("local addr");
         let stats = Arc::new(Stats::default());
+        let scheme = if self.tls.is_some() { "https" } else { "http" };
+        let acceptor = self.tls.as_ref().map(|t| t.acceptor());
         let config = Arc::new(self);
         let task = tokio::spawn({
             let stats = stats.clone();
             async move {
                 while let Ok((socket, _)) = listener.accept().await {
                     stats.connections.fetch_add(1, Ordering::SeqCst);
-                    tokio::spawn(serve(socket, config.clone(), stats.clone()));
+                    let _ = socket.set_nodelay(true);
+                    let (config, stats) = (config.clone(), stats.clone());
+                    match acceptor.clone() {
+                        None => drop(tokio::spawn(serve(socket, config, stats))),
+                        Some(acceptor) => drop(tokio::spawn(async move {
+                            if let Ok(tls) = acceptor.accept(socket).await {
+                                serve(tls, config, stats).await;
+                            }
+                        })),
+                    }
                 }
             }
         });
-        FakeCamera { addr, stats, task }
+        FakeCamera { addr, stats, task, scheme }
     }
 }
 
@@ -168,6 +188,7 @@ pub struct FakeCamera {
     addr: SocketAddr,
     stats: Arc<Stats>,
     task: tokio::task::JoinHandle<()>,
+    scheme: &'static str,
 }
 
 impl Drop for FakeCamera {
@@ -187,6 +208,7 @@ impl FakeCamera {
             stall_after: None,
             status: None,
             retire_nonces: false,
+            tls: None,
         }
     }
 
@@ -194,9 +216,9 @@ impl FakeCamera {
         self.addr
     }
 
-    /// `http://127.0.0.1:PORT` + `path_and_query`.
+    /// `http://127.0.0.1:PORT` (`https` with TLS) + `path_and_query`.
     pub fn url(&self, path_and_query: &str) -> reqwest::Url {
-        reqwest::Url::parse(&format!("http://{}{path_and_query}", self.addr)).expect("valid url")
+        reqwest::Url::parse(&format!("{}://{}{path_and_query}", self.scheme, self.addr)).expect("valid url")
     }
 
     /// TCP connections accepted so far.
@@ -217,8 +239,7 @@ impl FakeCamera {
 const MAX_REQUEST_HEAD_BYTES: usize = 16 * 1024;
 const REALM: &str = "fake-camera";
 
-async fn serve(mut socket: TcpStream, config: Arc<FakeCameraBuilder>, stats: Arc<Stats>) {
-    let _ = socket.set_nodelay(true);
+async fn serve<S: AsyncRead + AsyncWrite + Unpin>(mut socket: S, config: Arc<FakeCameraBuilder>, stats: Arc<Stats>) {
     let Some(head) = read_head(&mut socket).await else { return };
     let (target, authorization) = parse_head(&head);
     let status = match config.status {
@@ -246,7 +267,7 @@ async fn serve(mut socket: TcpStream, config: Arc<FakeCameraBuilder>, stats: Arc
     let _ = stream_frames(&mut socket, &config, &stats).await;
 }
 
-async fn read_head(socket: &mut TcpStream) -> Option<String> {
+async fn read_head<S: AsyncRead + Unpin>(socket: &mut S) -> Option<String> {
     let mut head = Vec::new();
     let mut byte = [0u8; 1024];
     while !head.windows(4).any(|w| w == b"\r\n\r\n") {
@@ -360,7 +381,11 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-async fn stream_frames(socket: &mut TcpStream, config: &FakeCameraBuilder, stats: &Stats) -> std::io::Result<()> {
+async fn stream_frames<S: AsyncRead + AsyncWrite + Unpin>(
+    socket: &mut S,
+    config: &FakeCameraBuilder,
+    stats: &Stats,
+) -> std::io::Result<()> {
     let head: &[u8] = match config.style {
         Style::Panasonic => b"HTTP/1.1 200 OK\r\nContent-Type: multipart/x-mixed-replace; boundary=--myboundary\r\n\r\n",
         Style::NoContentType => b"HTTP/1.1 200 OK\r\nCache-Control: no-cache\r\n\r\n",

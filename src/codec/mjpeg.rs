@@ -69,34 +69,44 @@ pub fn with_standard_huffman_tables(jpeg: &[u8]) -> Cow<'_, [u8]> {
     Cow::Borrowed(jpeg)
 }
 
+/// `jpeg` split into the frame without its DHT segments (what an MJPEG
+/// camera that leaves them out sends) and those segments, all taken from
+/// before the first scan. `None` when the headers do not parse. For tests
+/// and benchmarks of the decoders' fallback.
+pub fn split_huffman_tables(jpeg: &[u8]) -> Option<(Vec<u8>, Vec<u8>)> {
+    if jpeg.len() < 4 || jpeg[0] != 0xFF || jpeg[1] != 0xD8 {
+        return None;
+    }
+    let (mut frame, mut tables) = (jpeg[..2].to_vec(), Vec::new());
+    let mut i = 2;
+    while i + 4 <= jpeg.len() && jpeg[i] == 0xFF {
+        if jpeg[i + 1] == 0xDA {
+            frame.extend_from_slice(&jpeg[i..]);
+            return Some((frame, tables));
+        }
+        let end = i + 2 + usize::from(u16::from_be_bytes([jpeg[i + 2], jpeg[i + 3]]));
+        let segment = jpeg.get(i..end)?;
+        if jpeg[i + 1] == 0xC4 {
+            tables.extend_from_slice(segment)
+        } else {
+            frame.extend_from_slice(segment)
+        }
+        i = end;
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::codec::tests::gradient;
     use crate::codec::{DecodeLimits, JpegCodec, ZuneCodec};
 
-    /// `jpeg` without its DHT segments, and those segments.
-    fn strip_dht(jpeg: &[u8]) -> (Vec<u8>, Vec<u8>) {
-        let (mut out, mut dht) = (jpeg[..2].to_vec(), Vec::new());
-        let mut i = 2;
-        while jpeg[i + 1] != 0xDA {
-            let end = i + 2 + usize::from(u16::from_be_bytes([jpeg[i + 2], jpeg[i + 3]]));
-            if jpeg[i + 1] == 0xC4 {
-                dht.extend_from_slice(&jpeg[i..end])
-            } else {
-                out.extend_from_slice(&jpeg[i..end])
-            }
-            i = end;
-        }
-        out.extend_from_slice(&jpeg[i..]);
-        (out, dht)
-    }
-
     #[test]
     fn a_frame_without_huffman_tables_decodes_like_the_original() {
         // jpeg-encoder writes the standard tables: our constant must be them.
         let jpeg = ZuneCodec.encode(&gradient(80, 48), 80).unwrap();
-        let (bare, dht) = strip_dht(&jpeg);
+        let (bare, dht) = split_huffman_tables(&jpeg).unwrap();
         assert_eq!(dht, STANDARD_DHT_SEGMENTS, "the encoder's tables are Annex K.3's");
         assert!(bare.len() < jpeg.len());
         let limits = DecodeLimits::default();
@@ -120,5 +130,7 @@ mod tests {
         }
         // A length that runs past the end stops the walk.
         assert!(matches!(with_standard_huffman_tables(b"\xFF\xD8\xFF\xDB\xFF\xF0\x00"), Cow::Borrowed(_)));
+        assert_eq!(split_huffman_tables(b"\xFF\xD8\xFF\xDB\xFF\xF0\x00\x00"), None);
+        assert_eq!(split_huffman_tables(b"not a jpeg"), None);
     }
 }

@@ -22,7 +22,7 @@ mod turbo;
 mod zune;
 
 pub use image_file::{ImageFileError, decode_image_bytes, encode_png, read_image_file, write_image_file};
-pub use mjpeg::{STANDARD_DHT_SEGMENTS, with_standard_huffman_tables};
+pub use mjpeg::{STANDARD_DHT_SEGMENTS, split_huffman_tables, with_standard_huffman_tables};
 #[cfg(feature = "turbojpeg")]
 pub use turbo::TurboCodec;
 pub use zune::ZuneCodec;
@@ -261,16 +261,7 @@ mod tests {
             ("progressive", encode(SamplingFactor::R_4_2_0, 0, true)),
         ];
         let restart = encode(SamplingFactor::R_4_2_2, 4, false);
-        let mut bare = restart[..2].to_vec();
-        let mut i = 2;
-        while restart[i + 1] != 0xDA {
-            let end = i + 2 + usize::from(u16::from_be_bytes([restart[i + 2], restart[i + 3]]));
-            if restart[i + 1] != 0xC4 {
-                bare.extend_from_slice(&restart[i..end]);
-            }
-            i = end;
-        }
-        bare.extend_from_slice(&restart[i..]);
+        let (bare, _) = split_huffman_tables(&restart).unwrap();
         variants.push(("4:2:2, restarts, no Huffman tables", bare));
         let backends: Vec<&dyn JpegCodec> = vec![
             &ZuneCodec,

@@ -38,20 +38,9 @@ fn case(style: Style, path: &'static str) -> Case {
 /// `jpeg` without its DHT segments, which must be the standard tables (so
 /// that a decoder falling back on them sees the same picture).
 fn without_huffman_tables(jpeg: &[u8]) -> Vec<u8> {
-    let (mut out, mut dht) = (jpeg[..2].to_vec(), Vec::new());
-    let mut i = 2;
-    while jpeg[i + 1] != 0xDA {
-        let end = i + 2 + usize::from(u16::from_be_bytes([jpeg[i + 2], jpeg[i + 3]]));
-        if jpeg[i + 1] == 0xC4 {
-            dht.extend_from_slice(&jpeg[i..end])
-        } else {
-            out.extend_from_slice(&jpeg[i..end])
-        }
-        i = end;
-    }
-    assert_eq!(dht, respectful::codec::STANDARD_DHT_SEGMENTS, "the clip uses the standard tables");
-    out.extend_from_slice(&jpeg[i..]);
-    out
+    let (frame, tables) = respectful::codec::split_huffman_tables(jpeg).expect("a JPEG");
+    assert_eq!(tables, respectful::codec::STANDARD_DHT_SEGMENTS, "the clip uses the standard tables");
+    frame
 }
 
 async fn masked_end_to_end(case: Case) {

@@ -14,13 +14,19 @@
 //!                 multipart parser)  mask → encode (rayon)      health, metrics
 //! ```
 //!
+//! * [`ingest`]: the camera side: streaming HTTP client (auth, HTTPS trust,
+//!   reconnect with backoff) and the sans-IO multipart parser.
+//! * [`pipeline`]: per-camera queues, the pool of mask threads, deadlines
+//!   and privacy holds, publishing to viewers.
+//! * [`serve`]: the viewer side: axum routes, viewer logins, HTTPS, health
+//!   and metrics.
 //! * [`vision`]: phase A (AdaBoost color classifier, training) and phase B
 //!   (blur, per-pixel classification, connected components, static detector).
 //! * [`tracking`]: phase C (one SIR particle filter per marker).
 //! * [`masking`]: marker box → face ellipse → painted frame. The only place a
 //!   [`masking::MaskedFrame`] can be made.
 //! * [`codec`]: JPEG/PNG decode and encode with size limits; metadata never
-//!   copied to outputs.
+//!   copied to outputs; pure Rust, or libjpeg-turbo with `--features turbojpeg`.
 //! * [`sim`]: synthetic scenes with exact ground truth (evaluation, training
 //!   labels) and the demo camera, an MJPEG server playing a scene.
 //! * [`eval`]: the paper's per-frame false negatives and false positives

@@ -3,7 +3,7 @@
 //! Every struct denies unknown keys, so a typo (`dedline_ms`) is an error
 //! that names the key instead of a silently ignored setting. Defaults and
 //! units are documented in `config/respectful.toml`; the values here are the
-//! same and [`super::tests`] checks that file parses to them.
+//! same and `super::tests` checks that file parses to them.
 
 use crate::masking::FaceMapping;
 use crate::params::{DetectorParams, TrackerParams};

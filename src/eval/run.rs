@@ -59,7 +59,7 @@ pub enum EvalError {
 pub enum Mode {
     /// Phase B alone: every frame on its own, one ellipse per detection.
     Static,
-    /// Phase C exactly as section 9.2 ([`TrackerParams::paper`]).
+    /// Phase C exactly as section 9.2 ([`TrackerParams::paper`](crate::params::TrackerParams::paper)).
     Paper,
     /// Phase C as the proxy runs it, with its extensions (the default).
     Tracker,

@@ -2,7 +2,7 @@
 //! pipeline, forever, until shutdown.
 //!
 //! One [`run_camera`] task per camera. Stream mode holds one long GET of a
-//! multipart MJPEG URL and feeds the sans-IO [`MultipartParser`]
+//! multipart MJPEG URL and feeds the sans-IO [`MultipartParser`](crate::ingest::multipart::MultipartParser)
 //! (crate::ingest::multipart::MultipartParser); snapshot mode polls a JPEG
 //! URL on a fixed-rate tick. Any failure (connect, status, auth, no bytes
 //! for `read_idle_timeout`, end of stream) is reported to the

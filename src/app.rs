@@ -213,6 +213,7 @@ impl Proxy {
             shutdown: shutdown.clone(),
             stalls: Arc::new(AtomicU64::new(0)),
             logins: config.server.viewers.clone(),
+            login_limiter: Default::default(),
         });
         Ok(Self { state, cameras, pool: Some(pool), slots, server: config.server.clone(), shutdown })
     }

@@ -9,17 +9,23 @@
 //! asked (the default listen address is loopback).
 //!
 //! Only a SHA-256 of each password is kept in memory, and the check takes
-//! the same time whichever byte differs. Basic sends the password in the
+//! the same time whichever byte differs. A client address that fails
+//! [`MAX_LOGIN_FAILURES`] times within [`LOGIN_FAILURE_WINDOW`] is answered
+//! 429 until the window ends, so passwords cannot be guessed at line rate. Basic sends the password in the
 //! clear: across an untrusted network, serve HTTPS ([`super::tls`]).
 
 use super::AppState;
+use super::listener::Peer;
 use axum::extract::{Request, State};
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use base64::Engine as _;
 use sha2::{Digest as _, Sha256};
-use std::sync::Arc;
+use std::collections::HashMap;
+use std::net::IpAddr;
+use std::sync::{Arc, Mutex, PoisonError};
+use std::time::{Duration, Instant};
 
 /// Paths served without a login: liveness and readiness probes.
 pub const OPEN_PATHS: [&str; 2] = ["/healthz", "/readyz"];
@@ -27,6 +33,54 @@ pub const OPEN_PATHS: [&str; 2] = ["/healthz", "/readyz"];
 pub const MAX_AUTHORIZATION_BYTES: usize = 1024;
 /// Realm of the `WWW-Authenticate` challenge.
 pub const REALM: &str = "respectful";
+
+/// Failed logins from one address before it is refused for a while.
+pub const MAX_LOGIN_FAILURES: u32 = 10;
+/// The window those failures are counted in, and how long a refusal lasts.
+pub const LOGIN_FAILURE_WINDOW: Duration = Duration::from_secs(60);
+/// Addresses tracked at once; past it, new addresses are not limited
+/// until tracked ones expire (the map cannot grow without bound).
+pub const MAX_TRACKED_ADDRESSES: usize = 4096;
+
+/// Recent login failures per client address.
+#[derive(Debug, Default)]
+pub struct LoginLimiter {
+    failures: Mutex<HashMap<IpAddr, (u32, Instant)>>,
+}
+
+impl LoginLimiter {
+    fn lock(&self) -> std::sync::MutexGuard<'_, HashMap<IpAddr, (u32, Instant)>> {
+        self.failures.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// When `ip` is refused at `now`, how long until it may try again.
+    pub fn refused_for(&self, ip: IpAddr, now: Instant) -> Option<Duration> {
+        let (count, since) = *self.lock().get(&ip)?;
+        let elapsed = now.saturating_duration_since(since);
+        (count >= MAX_LOGIN_FAILURES && elapsed < LOGIN_FAILURE_WINDOW).then(|| LOGIN_FAILURE_WINDOW - elapsed)
+    }
+
+    /// A failed login from `ip` at `now`.
+    pub fn failed(&self, ip: IpAddr, now: Instant) {
+        let mut map = self.lock();
+        if map.len() >= MAX_TRACKED_ADDRESSES && !map.contains_key(&ip) {
+            map.retain(|_, (_, since)| now.saturating_duration_since(*since) < LOGIN_FAILURE_WINDOW);
+            if map.len() >= MAX_TRACKED_ADDRESSES {
+                return;
+            }
+        }
+        let entry = map.entry(ip).or_insert((0, now));
+        if now.saturating_duration_since(entry.1) >= LOGIN_FAILURE_WINDOW {
+            *entry = (0, now);
+        }
+        entry.0 = entry.0.saturating_add(1);
+    }
+
+    /// A good login from `ip`: its count starts over.
+    pub fn succeeded(&self, ip: IpAddr) {
+        self.lock().remove(&ip);
+    }
+}
 
 /// One viewer login. Debug never shows the password hash.
 #[derive(Clone, PartialEq, Eq)]
@@ -104,17 +158,31 @@ fn same_hash(a: &[u8; 32], b: &[u8; 32]) -> bool {
 }
 
 /// The middleware: passes a request with a valid login (or to an open
-/// path, or when no login is configured), answers 401 otherwise.
+/// path, or when no login is configured), answers 429 to an address that
+/// failed too often and 401 otherwise.
 pub async fn require_login(State(state): State<Arc<AppState>>, request: Request, next: Next) -> Response {
     let logins = &state.logins;
     if logins.is_empty() || OPEN_PATHS.contains(&request.uri().path()) {
         return next.run(request).await;
     }
+    let ip = request.extensions().get::<Peer>().map(|p| p.0.ip());
+    let now = Instant::now();
+    if let Some(wait) = ip.and_then(|ip| state.login_limiter.refused_for(ip, now)) {
+        let retry_after = wait.as_secs().max(1).to_string();
+        return (StatusCode::TOO_MANY_REQUESTS, [(header::RETRY_AFTER, retry_after)], "too many failed logins\n")
+            .into_response();
+    }
     if logins.accepts(request.headers().get(header::AUTHORIZATION)) {
+        if let Some(ip) = ip {
+            state.login_limiter.succeeded(ip);
+        }
         return next.run(request).await;
     }
     if request.headers().contains_key(header::AUTHORIZATION) {
         state.metrics.viewer_login_failed();
+        if let Some(ip) = ip {
+            state.login_limiter.failed(ip, now);
+        }
     }
     let challenge = format!("Basic realm=\"{REALM}\", charset=\"UTF-8\"");
     (StatusCode::UNAUTHORIZED, [(header::WWW_AUTHENTICATE, challenge)], "login required\n").into_response()
@@ -151,6 +219,43 @@ mod tests {
         }
         assert!(!logins.accepts(None));
         assert!(!ViewerLogins::default().accepts(Some(&basic("ops:x"))), "no logins accept nobody");
+    }
+
+    #[test]
+    fn an_address_that_fails_too_often_waits_out_the_window() {
+        let limiter = LoginLimiter::default();
+        let (a, b): (IpAddr, IpAddr) = ("192.0.2.1".parse().unwrap(), "192.0.2.2".parse().unwrap());
+        let t0 = Instant::now();
+        for i in 0..MAX_LOGIN_FAILURES {
+            assert_eq!(limiter.refused_for(a, t0), None, "after {i} failures");
+            limiter.failed(a, t0 + Duration::from_secs(u64::from(i)));
+        }
+        let wait = limiter.refused_for(a, t0 + Duration::from_secs(20)).expect("refused");
+        assert_eq!(wait, LOGIN_FAILURE_WINDOW - Duration::from_secs(20));
+        assert_eq!(limiter.refused_for(b, t0), None, "other addresses are not affected");
+        assert_eq!(limiter.refused_for(a, t0 + LOGIN_FAILURE_WINDOW), None, "the window ends");
+        limiter.failed(a, t0 + LOGIN_FAILURE_WINDOW);
+        assert_eq!(limiter.refused_for(a, t0 + LOGIN_FAILURE_WINDOW), None, "counting starts over");
+        for _ in 0..MAX_LOGIN_FAILURES - 1 {
+            limiter.failed(b, t0);
+        }
+        limiter.succeeded(b);
+        limiter.failed(b, t0);
+        assert_eq!(limiter.refused_for(b, t0), None, "a good login resets the count");
+    }
+
+    #[test]
+    fn the_limiter_tracks_a_bounded_number_of_addresses() {
+        let limiter = LoginLimiter::default();
+        let t0 = Instant::now();
+        for i in 0..MAX_TRACKED_ADDRESSES as u32 + 10 {
+            limiter.failed(IpAddr::from(i.to_be_bytes()), t0);
+        }
+        assert_eq!(limiter.lock().len(), MAX_TRACKED_ADDRESSES);
+        // Once the old entries expire, new addresses are tracked again.
+        let later = t0 + LOGIN_FAILURE_WINDOW;
+        limiter.failed("198.51.100.7".parse().unwrap(), later);
+        assert_eq!(limiter.lock().len(), 1);
     }
 
     #[test]

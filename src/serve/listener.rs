@@ -10,11 +10,14 @@
 
 use super::tls::TlsSettings;
 use axum::Router;
+use hyper::Request;
+use hyper::body::Incoming;
 use hyper_util::rt::TokioIo;
 use hyper_util::server::graceful::{GracefulShutdown, Watcher};
 use hyper_util::service::TowerToHyperService;
 use std::future::Future;
 use std::io;
+use std::net::SocketAddr;
 use std::pin::Pin;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -24,6 +27,7 @@ use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
 use tokio::net::TcpListener;
 use tokio::time::{Instant, Sleep};
 use tokio_util::sync::CancellationToken;
+use tower::ServiceExt as _;
 
 /// Largest request head accepted, bytes (hyper's own cap is larger).
 pub const MAX_REQUEST_HEAD_BYTES: usize = 16 * 1024;
@@ -117,6 +121,11 @@ pub struct ListenOptions {
     pub tls: Option<TlsSettings>,
 }
 
+/// The connection's peer, as a request extension (the login limiter keys
+/// on its IP address).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Peer(pub SocketAddr);
+
 /// Longest a client may take to finish the TLS handshake.
 pub const TLS_HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -124,10 +133,9 @@ pub const TLS_HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(10);
 /// up to the grace period for open connections.
 pub async fn serve(listener: TcpListener, router: Router, options: ListenOptions, shutdown: CancellationToken) {
     let graceful = GracefulShutdown::new();
-    let service = TowerToHyperService::new(router);
     let acceptor = options.tls.as_ref().map(TlsSettings::acceptor);
     loop {
-        let (stream, _peer) = tokio::select! {
+        let (stream, peer) = tokio::select! {
             biased;
             _ = shutdown.cancelled() => break,
             accepted = listener.accept() => match accepted {
@@ -141,11 +149,11 @@ pub async fn serve(listener: TcpListener, router: Router, options: ListenOptions
             },
         };
         let _ = stream.set_nodelay(true);
-        let (service, watcher, stalls) = (service.clone(), graceful.watcher(), Arc::clone(&options.stalls));
+        let (service, watcher, stalls) = (router.clone(), graceful.watcher(), Arc::clone(&options.stalls));
         let stall_timeout = options.stall_timeout;
         match &acceptor {
             None => {
-                tokio::spawn(serve_connection(StallGuard::new(stream, stall_timeout, stalls), service, watcher));
+                tokio::spawn(serve_connection(StallGuard::new(stream, stall_timeout, stalls), service, peer, watcher));
             }
             Some(acceptor) => {
                 // The handshake runs in the connection's task, so a slow
@@ -161,7 +169,7 @@ pub async fn serve(listener: TcpListener, router: Router, options: ListenOptions
                             Err(_) => return tracing::debug!("TLS handshake timed out"),
                         },
                     };
-                    serve_connection(StallGuard::new(tls, stall_timeout, stalls), service, watcher).await;
+                    serve_connection(StallGuard::new(tls, stall_timeout, stalls), service, peer, watcher).await;
                 });
             }
         }
@@ -173,11 +181,16 @@ pub async fn serve(listener: TcpListener, router: Router, options: ListenOptions
     }
 }
 
-/// One HTTP/1.1 connection over `io`, watched for graceful shutdown.
-async fn serve_connection<IO>(io: StallGuard<IO>, service: TowerToHyperService<Router>, watcher: Watcher)
+/// One HTTP/1.1 connection over `io` from `peer`, watched for graceful
+/// shutdown. Every request carries the [`Peer`].
+async fn serve_connection<IO>(io: StallGuard<IO>, router: Router, peer: SocketAddr, watcher: Watcher)
 where
     IO: AsyncRead + AsyncWrite + Unpin + Send + 'static,
 {
+    let service = TowerToHyperService::new(router.map_request(move |mut request: Request<Incoming>| {
+        request.extensions_mut().insert(Peer(peer));
+        request
+    }));
     let conn = hyper::server::conn::http1::Builder::new()
         .max_buf_size(MAX_REQUEST_HEAD_BYTES.max(8192))
         .header_read_timeout(Duration::from_secs(10))

@@ -67,6 +67,8 @@ pub struct AppState {
     pub stalls: Arc<AtomicU64>,
     /// Who may watch; empty = anyone.
     pub logins: ViewerLogins,
+    /// Failed logins per client address.
+    pub login_limiter: auth::LoginLimiter,
 }
 
 impl AppState {

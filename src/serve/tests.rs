@@ -68,6 +68,7 @@ async fn start(opts: Opts) -> Server {
         shutdown: shutdown.clone(),
         stalls: Arc::clone(&stalls),
         logins: opts.logins,
+        login_limiter: Default::default(),
     });
     let listener = TcpListener::bind("127.0.0.1:0").await.unwrap();
     let scheme = if opts.tls.is_some() { "https" } else { "http" };
@@ -470,4 +471,23 @@ async fn with_a_certificate_it_serves_https_only() {
         .expect("the TLS stream ends on shutdown");
     s.task.await.unwrap();
     drop(stuck);
+}
+
+#[tokio::test]
+async fn an_address_that_keeps_failing_to_log_in_is_refused_for_a_while() {
+    let logins = ViewerLogins::new(vec![auth::ViewerLogin::new("guard", "right")]);
+    let s = start(Opts { logins, ..Opts::default() }).await;
+    let c = client();
+    let snapshot = format!("{}/SnapshotJPEG", s.base);
+    for _ in 0..auth::MAX_LOGIN_FAILURES {
+        let r = c.get(&snapshot).basic_auth("guard", Some("guess")).send().await.unwrap();
+        assert_eq!(r.status(), 401);
+    }
+    let r = c.get(&snapshot).basic_auth("guard", Some("right")).send().await.unwrap();
+    assert_eq!(r.status(), 429, "even the right password waits out the window");
+    let wait: u64 = r.headers()["retry-after"].to_str().unwrap().parse().unwrap();
+    assert!((1..=auth::LOGIN_FAILURE_WINDOW.as_secs()).contains(&wait), "{wait}");
+    assert_eq!(c.get(format!("{}/healthz", s.base)).send().await.unwrap().status(), 200, "probes stay open");
+    s.shutdown.cancel();
+    s.task.await.unwrap();
 }

@@ -133,4 +133,27 @@ mod tests {
         assert_eq!(split_huffman_tables(b"\xFF\xD8\xFF\xDB\xFF\xF0\x00\x00"), None);
         assert_eq!(split_huffman_tables(b"not a jpeg"), None);
     }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_bytes_never_panic(tail in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..600)) {
+            for bytes in [tail.clone(), [&[0xFF, 0xD8, 0xFF][..], &tail].concat()] {
+                let _ = with_standard_huffman_tables(&bytes);
+                let _ = split_huffman_tables(&bytes);
+                let _ = ZuneCodec.decode(&bytes, &DecodeLimits::default());
+            }
+        }
+
+        #[test]
+        fn damaged_headers_never_panic(flips in proptest::collection::vec((0usize..700, proptest::prelude::any::<u8>()), 1..8)) {
+            let jpeg = ZuneCodec.encode(&gradient(24, 16), 80).unwrap();
+            let (mut bare, _) = split_huffman_tables(&jpeg).unwrap();
+            for (at, byte) in flips {
+                let at = at % bare.len();
+                bare[at] = byte;
+            }
+            let _ = split_huffman_tables(&bare);
+            let _ = ZuneCodec.decode(&with_standard_huffman_tables(&bare), &DecodeLimits::default());
+        }
+    }
 }

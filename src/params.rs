@@ -52,6 +52,12 @@ pub struct DetectorParams {
     /// squarish box; it fills a few percent of it, a hard hat's dome or a
     /// vest well over half. Default 0.2; 0 gives the paper's behaviour.
     pub min_fill: f32,
+    /// An extension beyond the paper: a component touching the frame's edge
+    /// needs only this fraction of ζ₁. The frame cuts off part of a marker
+    /// that is leaving or entering it, so its visible pixels understate it,
+    /// and its wearer's face is often still in view. Default 0.5; 1 gives
+    /// the paper's behaviour.
+    pub edge_min_pixels_fraction: f32,
 }
 
 impl Default for DetectorParams {
@@ -63,6 +69,7 @@ impl Default for DetectorParams {
             min_aspect: 1.0 / 5.0,
             max_aspect: 5.0,
             min_fill: 0.2,
+            edge_min_pixels_fraction: 0.5,
         }
     }
 }
@@ -124,9 +131,9 @@ pub struct TrackerParams {
 }
 
 impl DetectorParams {
-    /// Section 8 exactly: no fill constraint.
+    /// Section 8 exactly: no fill constraint, the same ζ₁ at the edges.
     pub fn paper() -> Self {
-        Self { min_fill: 0.0, ..Self::default() }
+        Self { min_fill: 0.0, edge_min_pixels_fraction: 1.0, ..Self::default() }
     }
 }
 
@@ -219,6 +226,10 @@ impl Params {
             (d.min_aspect > 0.0 && d.min_aspect <= d.max_aspect, "detector.min_aspect must be > 0 and <= max_aspect"),
             (d.max_aspect.is_finite(), "detector.max_aspect must be finite"),
             ((0.0..=1.0).contains(&d.min_fill), "detector.min_fill must be in 0..=1"),
+            (
+                d.edge_min_pixels_fraction > 0.0 && d.edge_min_pixels_fraction <= 1.0,
+                "detector.edge_min_pixels_fraction must be in (0, 1]",
+            ),
             ((1..=100_000).contains(&t.particles), "tracker.particles must be in 1..=100000"),
             (t.sigma_dx_px >= 0.0 && t.sigma_dy_px >= 0.0, "tracker.sigma_dx_px and sigma_dy_px must be >= 0"),
             (t.mu_dx_px.is_finite() && t.mu_dy_px.is_finite(), "tracker.mu_dx_px and mu_dy_px must be finite"),

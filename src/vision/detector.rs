@@ -7,7 +7,10 @@
 //! The η map of step 2 is returned too: the tracker's observation model
 //! (9.2.3) reads it. Step 4 also rejects components that fill less than
 //! [`DetectorParams::min_fill`] of their box, an extension beyond the paper
-//! against diagonal strips of marker color (0 turns it off).
+//! against diagonal strips of marker color (0 turns it off), and asks only
+//! [`DetectorParams::edge_min_pixels_fraction`] of ζ₁ of a component that
+//! touches the frame's edge, another extension: the frame cuts such a
+//! marker, and its wearer's face may still be in view (1 turns it off).
 //!
 //! **Blur sigma.** The blur must be the one the model was trained with, so
 //! it comes from [`Model::blur_sigma_px`]; [`DetectorParams::blur_sigma_px`]
@@ -134,7 +137,10 @@ impl Detector {
         let mut detections = Vec::new();
         let mut rejected = Rejections::default();
         for c in &self.components {
-            if (c.pixels as f32) < scaled.min_marker_pixels {
+            let b = c.bounds;
+            let at_edge = b.x0 == 0 || b.y0 == 0 || b.x1 >= width || b.y1 >= height;
+            let fraction = if at_edge { scaled.edge_min_pixels_fraction } else { 1.0 };
+            if (c.pixels as f32) < scaled.min_marker_pixels * fraction {
                 rejected.too_small += 1;
                 continue;
             }
@@ -212,6 +218,24 @@ mod tests {
         assert_eq!(out.detections.len(), 1);
         assert!(out.detections[0].pixels < 300, "{:?}", out.detections[0]);
         assert!((det.blur_sigma_for(320, 240) - 1.85).abs() < 1e-5);
+    }
+
+    #[test]
+    fn a_marker_cut_by_the_frame_edge_needs_less_of_zeta_1() {
+        // The same block in the middle and against the left edge: too small
+        // inside, enough at the edge (half of ζ₁), not with the paper's rule.
+        let mut inside = RgbImage::from_pixel(640, 480, GRAY);
+        fill(&mut inside, 300, 200, 9, 9, YELLOW);
+        let mut at_edge = RgbImage::from_pixel(640, 480, GRAY);
+        fill(&mut at_edge, 0, 200, 9, 9, YELLOW);
+        let out = detector().detect(&inside);
+        assert!(out.detections.is_empty() && out.rejected.too_small == 1, "{:?}", out.detections);
+        let out = detector().detect(&at_edge);
+        assert_eq!(out.detections.len(), 1, "{:?}", out.rejected);
+        let px = out.detections[0].pixels;
+        assert!((150..300).contains(&px), "{px} pixels: between half of ζ₁ and ζ₁");
+        let mut paper = Detector::with_table(yellow_table(), DetectorParams::paper()).unwrap();
+        assert!(paper.detect(&at_edge).detections.is_empty());
     }
 
     #[test]

@@ -67,6 +67,16 @@ impl DecodeLimits {
         Ok(())
     }
 
+    /// What every backend checks before decoding: the byte count, and that
+    /// the bytes start like a JPEG (SOI).
+    pub fn check_jpeg_input(&self, jpeg: &[u8]) -> Result<(), CodecError> {
+        self.check_encoded_len(jpeg.len())?;
+        if jpeg.len() < 4 || jpeg[0] != 0xFF || jpeg[1] != 0xD8 {
+            return Err(CodecError::CorruptJpeg("missing SOI marker".into()));
+        }
+        Ok(())
+    }
+
     /// Checks the encoded byte count against the cap.
     pub fn check_encoded_len(&self, len: usize) -> Result<(), CodecError> {
         if len > self.max_encoded_bytes {
@@ -117,6 +127,19 @@ pub trait JpegCodec: Send + Sync + std::fmt::Debug {
     /// Encodes RGB pixels as a baseline 4:2:0 JFIF with no metadata.
     /// `quality` is 1..=100.
     fn encode(&self, image: &RgbImage, quality: u8) -> Result<Vec<u8>, CodecError>;
+}
+
+/// What every encoder checks first: a non-empty image within JPEG's 65535
+/// pixel limit; returns its size.
+pub(crate) fn encodable_size(image: &RgbImage) -> Result<(u16, u16), CodecError> {
+    let (width, height) = image.dimensions();
+    if width == 0 || height == 0 {
+        return Err(CodecError::EmptyImage);
+    }
+    match (u16::try_from(width), u16::try_from(height)) {
+        (Ok(w), Ok(h)) => Ok((w, h)),
+        _ => Err(CodecError::Encode(format!("{width}x{height} is over JPEG's 65535 pixel limit"))),
+    }
 }
 
 /// The default backend: libjpeg-turbo when built with the `turbojpeg`

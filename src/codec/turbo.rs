@@ -10,7 +10,7 @@
 //! truncated or damaged scan it would paper over with gray) as an error
 //! here, so a damaged camera frame is a privacy hold, never half a picture.
 
-use super::{CodecError, DecodeLimits, Decoded, JpegCodec};
+use super::{CodecError, DecodeLimits, Decoded, JpegCodec, encodable_size};
 use image::RgbImage;
 use std::cell::Cell;
 use turbojpeg::{Colorspace, Compressor, Decompressor, Image, PixelFormat, Subsamp};
@@ -32,10 +32,7 @@ impl JpegCodec for TurboCodec {
     }
 
     fn decode(&self, jpeg: &[u8], limits: &DecodeLimits) -> Result<Decoded, CodecError> {
-        limits.check_encoded_len(jpeg.len())?;
-        if jpeg.len() < 4 || jpeg[0] != 0xFF || jpeg[1] != 0xD8 {
-            return Err(CodecError::CorruptJpeg("missing SOI marker".into()));
-        }
+        limits.check_jpeg_input(jpeg)?;
         // A handle is put back only after a success: after a failed
         // decode, libjpeg-turbo 2.1 reads the next header as 0x0.
         let mut decompressor = match DECOMPRESSOR.take() {
@@ -48,20 +45,14 @@ impl JpegCodec for TurboCodec {
     }
 
     fn encode(&self, image: &RgbImage, quality: u8) -> Result<Vec<u8>, CodecError> {
-        let (width, height) = image.dimensions();
-        if width == 0 || height == 0 {
-            return Err(CodecError::EmptyImage);
-        }
-        if width > u32::from(u16::MAX) || height > u32::from(u16::MAX) {
-            return Err(CodecError::Encode(format!("{width}x{height} is over JPEG's 65535 pixel limit")));
-        }
+        let (width, height) = encodable_size(image)?;
         let mut compressor = match COMPRESSOR.take() {
             Some(c) => c,
             None => Compressor::new().map_err(|e| CodecError::Encode(e.to_string()))?,
         };
         compressor.set_quality(i32::from(quality.clamp(1, 100)));
         compressor.set_subsamp(Subsamp::Sub2x2);
-        let (w, h) = (width as usize, height as usize);
+        let (w, h) = (usize::from(width), usize::from(height));
         let input =
             Image { pixels: image.as_raw().as_slice(), width: w, pitch: w * 3, height: h, format: PixelFormat::RGB };
         let jpeg = compressor.compress_to_vec(input).map_err(|e| CodecError::Encode(e.to_string()))?;

@@ -2,7 +2,7 @@
 //! SIMD color conversion) to encode. `image`'s own JPEG encoder is about 3x
 //! slower and only writes 4:4:4, so it is not used.
 
-use super::{CodecError, DecodeLimits, Decoded, JpegCodec, with_standard_huffman_tables};
+use super::{CodecError, DecodeLimits, Decoded, JpegCodec, encodable_size, with_standard_huffman_tables};
 use image::RgbImage;
 use zune_core::bytestream::ZCursor;
 use zune_core::colorspace::ColorSpace;
@@ -19,10 +19,7 @@ impl JpegCodec for ZuneCodec {
     }
 
     fn decode(&self, jpeg: &[u8], limits: &DecodeLimits) -> Result<Decoded, CodecError> {
-        limits.check_encoded_len(jpeg.len())?;
-        if jpeg.len() < 4 || jpeg[0] != 0xFF || jpeg[1] != 0xD8 {
-            return Err(CodecError::CorruptJpeg("missing SOI marker".into()));
-        }
+        limits.check_jpeg_input(jpeg)?;
         // zune-jpeg's own caps are left wide open so that ours, checked right
         // after the header is parsed and before any pixel buffer exists, give
         // the one precise error.
@@ -49,15 +46,8 @@ impl JpegCodec for ZuneCodec {
     }
 
     fn encode(&self, image: &RgbImage, quality: u8) -> Result<Vec<u8>, CodecError> {
-        let (width, height) = image.dimensions();
-        if width == 0 || height == 0 {
-            return Err(CodecError::EmptyImage);
-        }
-        let (w16, h16) = match (u16::try_from(width), u16::try_from(height)) {
-            (Ok(w), Ok(h)) => (w, h),
-            _ => return Err(CodecError::Encode(format!("{width}x{height} is over JPEG's 65535 pixel limit"))),
-        };
-        let mut out = Vec::with_capacity((width * height / 8) as usize);
+        let (w16, h16) = encodable_size(image)?;
+        let mut out = Vec::with_capacity(usize::from(w16) * usize::from(h16) / 8);
         let mut encoder = jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100));
         encoder.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_2_0);
         encoder

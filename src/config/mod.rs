@@ -344,6 +344,24 @@ fn validate(raw: RawConfig, base_dir: &Path, env: &dyn Fn(&str) -> Option<String
     })
 }
 
+/// A password given in the file (`password`) or named by an environment
+/// variable (`password_env`), not both. Errors name the key, never a value.
+fn secret(
+    password: &Option<String>,
+    password_env: &Option<String>,
+    env: &dyn Fn(&str) -> Option<String>,
+    err: &dyn Fn(&str, String) -> ConfigError,
+) -> Result<Option<String>, ConfigError> {
+    match (password, password_env) {
+        (Some(_), Some(_)) => Err(err("password_env", "give password or password_env, not both".into())),
+        (Some(p), None) => Ok(Some(p.clone())),
+        (None, Some(var)) => {
+            env(var).map(Some).ok_or_else(|| err("password_env", format!("environment variable `{var}` is not set")))
+        }
+        (None, None) => Ok(None),
+    }
+}
+
 /// A camera's `tls_ca` (PEM certificates to trust, relative to the config
 /// file) and `tls_verify`; both only for an `https://` URL.
 fn validate_camera_tls(
@@ -369,11 +387,7 @@ fn validate_camera_tls(
     }
     let path = base_dir.join(ca);
     let name = path.display().to_string();
-    let len = std::fs::metadata(&path).map_err(|e| err("tls_ca", format!("{name}: {e}")))?.len();
-    if len > crate::serve::tls::MAX_PEM_BYTES {
-        return Err(err("tls_ca", format!("{name}: larger than {} bytes", crate::serve::tls::MAX_PEM_BYTES)));
-    }
-    let pem = std::fs::read(&path).map_err(|e| err("tls_ca", format!("{name}: {e}")))?;
+    let pem = crate::serve::tls::read_pem(&path).map_err(|e| err("tls_ca", e.to_string()))?;
     let roots = reqwest::Certificate::from_pem_bundle(&pem)
         .map_err(|_| err("tls_ca", format!("{name}: not a PEM certificate bundle")))?;
     if roots.is_empty() {
@@ -422,13 +436,8 @@ fn validate_viewers(raw: &[RawViewer], env: &dyn Fn(&str) -> Option<String>) -> 
         if !seen.insert(name.clone()) {
             return Err(err("username", format!("`{name}` is used by two logins")));
         }
-        let password = match (&v.password, &v.password_env) {
-            (Some(_), Some(_)) => return Err(err("password_env", "give password or password_env, not both".into())),
-            (Some(p), None) => p.clone(),
-            (None, Some(var)) => {
-                env(var).ok_or_else(|| err("password_env", format!("environment variable `{var}` is not set")))?
-            }
-            (None, None) => return Err(err("password", "a viewer needs password or password_env".into())),
+        let Some(password) = secret(&v.password, &v.password_env, env, &err)? else {
+            return Err(err("password", "a viewer needs password or password_env".into()));
         };
         if password.is_empty() {
             return Err(err("password", "must not be empty".into()));
@@ -469,14 +478,7 @@ fn validate_camera(
         return Err(err("url", "has no host".into()));
     }
     let from_url = Credentials::take_from_url(&mut url);
-    let password = match (&rc.password, &rc.password_env) {
-        (Some(_), Some(_)) => return Err(err("password_env", "give password or password_env, not both".into())),
-        (Some(p), None) => Some(p.clone()),
-        (None, Some(var)) => {
-            Some(env(var).ok_or_else(|| err("password_env", format!("environment variable `{var}` is not set")))?)
-        }
-        (None, None) => None,
-    };
+    let password = secret(&rc.password, &rc.password_env, env, &err)?;
     let credentials = match (rc.username.as_deref(), password) {
         (Some(user), password) => Some(Credentials::new(user, password.unwrap_or_default())),
         (None, Some(_)) => return Err(err("username", "a password is set but no username".into())),

@@ -49,7 +49,7 @@ impl std::fmt::Debug for TlsSettings {
 impl TlsSettings {
     /// Reads a PEM certificate chain (leaf first) and its private key.
     pub fn load(cert_path: &Path, key_path: &Path) -> Result<Self, TlsError> {
-        let cert_pem = read_capped(cert_path)?;
+        let cert_pem = read_pem(cert_path)?;
         let name = || cert_path.display().to_string();
         let certs: Vec<CertificateDer<'static>> =
             CertificateDer::pem_slice_iter(&cert_pem)
@@ -58,7 +58,7 @@ impl TlsSettings {
         if certs.is_empty() {
             return Err(TlsError::NoCertificate { path: name() });
         }
-        let key_pem = read_capped(key_path)?;
+        let key_pem = read_pem(key_path)?;
         let key = PrivateKeyDer::from_pem_slice(&key_pem)
             .map_err(|_| TlsError::NoKey { path: key_path.display().to_string() })?;
         // ring, as reqwest uses: aws-lc-rs would need cmake to build.
@@ -79,7 +79,8 @@ impl TlsSettings {
     }
 }
 
-fn read_capped(path: &Path) -> Result<Vec<u8>, TlsError> {
+/// A PEM file's bytes, at most [`MAX_PEM_BYTES`].
+pub fn read_pem(path: &Path) -> Result<Vec<u8>, TlsError> {
     let name = || path.display().to_string();
     let meta = std::fs::metadata(path).map_err(|source| TlsError::Read { path: name(), source })?;
     if meta.len() > MAX_PEM_BYTES {

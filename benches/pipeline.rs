@@ -1,9 +1,10 @@
 //! Per-stage cost of one camera frame through the mask pipeline, on one
-//! core: JPEG decode, detect (blur + classify + components, paper 8),
-//! track (2000 particles per filter, paper 9), paint the face ellipses,
-//! JPEG encode; their sum; the whole worker step measured as one; and the
-//! ratios to the codec floor (decode + encode), which any proxy that
-//! re-encodes pays.
+//! core: JPEG decode, detect (shrink to the working size, blur, classify,
+//! components, paper 8), track (2000 particles per filter, paper 9), paint
+//! the face ellipses, JPEG encode; their sum; the whole worker step
+//! measured as one; and the ratios to the codec floor (decode + encode),
+//! which any proxy that re-encodes pays. Decode and encode are timed alone
+//! (the floor); detect, track and paint are the step's own stage timings.
 //!
 //! `cargo bench --bench pipeline`. Frames are synthetic scenes (hat
 //! wearers walking in a cluttered lab, sensor noise) through JPEG at camera
@@ -17,7 +18,7 @@ use bytes::Bytes;
 use image::RgbImage;
 use respectful::codec::{DecodeLimits, JpegCodec, default_codec};
 use respectful::frame::Frame;
-use respectful::masking::{DEFAULT_MASK_COLOR, MarkerPreset, paint_ellipses_mut};
+use respectful::masking::MarkerPreset;
 use respectful::params::{DetectorParams, Params};
 use respectful::pipeline::{FaceLocator, LocatorSlot, MarkerLocator, MaskStep, PipelineConfig};
 use respectful::sim::palette::HAT_YELLOW;
@@ -25,8 +26,7 @@ use respectful::sim::scenarios::{Cast, Walk};
 use respectful::sim::script::{BackgroundStyle, MarkerSpec, SceneScript};
 use respectful::sim::training::labeled_samples;
 use respectful::sim::{CAMERA_JPEG_QUALITY, Scene};
-use respectful::tracking::Tracker;
-use respectful::vision::{Detector, DetectorOutput, EtaTable, TrainOptions, train};
+use respectful::vision::{EtaTable, TrainOptions, train};
 use std::hint::black_box;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -112,63 +112,23 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
         black_box(codec.decode(j, &limits).expect("decodable"));
     });
     let images: Vec<RgbImage> = jpegs.iter().map(|j| codec.decode(j, &limits).expect("decodable").image).collect();
-    let mut detector = Detector::with_table(Arc::clone(table), params.detector).expect("valid parameters");
-    let detect = per_item(&images, |img| {
-        black_box(detector.detect(img));
-    });
-    let outputs: Vec<DetectorOutput> = images.iter().map(|img| detector.detect(img)).collect();
-
-    // The tracker is sequential: each pass restarts it on the first frame.
-    let mut tracker = Tracker::new(params, 0).expect("valid parameters");
-    let mut track_ms = Vec::new();
-    let mut ellipses = Vec::new();
-    let mut tracks = 0usize;
-    let mut kinds: std::collections::BTreeMap<String, usize> = Default::default();
-    let mut detections = 0usize;
-    for pass in 0..=PASSES {
-        tracker.reset();
-        for out in &outputs {
-            let t = Instant::now();
-            let boxes = tracker.update(&out.eta, &out.detections, DT_S);
-            let ms = ms_since(t);
-            if pass > 0 {
-                track_ms.push(ms);
-                tracks += boxes.len();
-                for b in boxes {
-                    *kinds.entry(format!("{:?}", b.kind)).or_default() += 1;
-                }
-                detections += out.detections.len();
-            } else {
-                ellipses.push(boxes.iter().map(|b| face.face_ellipse(&b.bbox)).collect::<Vec<_>>());
-            }
-        }
-    }
-    let track = stats(track_ms);
-
-    // Paint alone: each frame is first copied onto a reused canvas (not timed).
-    let mut canvas = images[0].clone();
-    let mut paint_ms = Vec::new();
-    for _ in 0..PASSES {
-        for (img, e) in images.iter().zip(&ellipses) {
-            canvas.copy_from_slice(img.as_raw());
-            let t = Instant::now();
-            paint_ellipses_mut(&mut canvas, e, DEFAULT_MASK_COLOR);
-            paint_ms.push(ms_since(t));
-            black_box(&canvas);
-        }
-    }
-    let paint = stats(paint_ms);
     let encode = per_item(&images, |img| {
         black_box(codec.encode(img, SERVED_QUALITY).expect("encodable"));
     });
 
     // The worker's step as one, the proxy's own MaskStep: decode → chroma →
-    // locate (detect + track) → paint → encode.
+    // locate (shrink to the working size, detect, track) → paint → encode.
+    // The locate and paint stages are the step's own timings.
     let locator = MarkerLocator::new(Arc::clone(table), params, face, true, 0).expect("valid parameters");
+    let factor = locator.working_factor(width, height);
     let slot: LocatorSlot = Arc::new(Mutex::new(Some(Box::new(locator) as Box<dyn FaceLocator>)));
     let config = PipelineConfig { jpeg_quality: SERVED_QUALITY, limits, ..PipelineConfig::default() };
     let mut step = MaskStep::new(codec, &config, slot);
     let mut whole_ms = Vec::new();
+    let (mut detect_ms, mut track_ms, mut paint_ms) = (Vec::new(), Vec::new(), Vec::new());
+    let mut tracks = 0usize;
+    let mut kinds: std::collections::BTreeMap<String, usize> = Default::default();
+    let mut detections = 0usize;
     let mut served_bytes = 0usize;
     let interval = Duration::from_secs_f32(DT_S);
     let start = Instant::now();
@@ -184,16 +144,31 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
             let t = Instant::now();
             let report = step.step(&frame);
             let ms = ms_since(t);
+            let located = report.located.expect("located");
             let frame = report.outcome.expect("maskable");
             if pass > 0 {
                 whole_ms.push(ms);
+                detect_ms.push(report.times.detect.as_secs_f64() * 1e3);
+                track_ms.push(report.times.track.as_secs_f64() * 1e3);
+                paint_ms.push(report.times.mask.as_secs_f64() * 1e3);
                 served_bytes += frame.jpeg().len();
+                tracks += located.tracks.len();
+                for b in &located.tracks {
+                    *kinds.entry(format!("{:?}", b.kind)).or_default() += 1;
+                }
+                detections += located.detections.len();
             }
         }
     }
+    let (detect, track, paint) = (stats(detect_ms), stats(track_ms), stats(paint_ms));
     let n = (FRAMES as usize * PASSES) as f64;
     Row {
-        label: format!("{width}x{height}, {wearers} wearer{}", if wearers == 1 { "" } else { "s" }),
+        label: format!(
+            "{width}x{height}, {wearers} wearer{} (detected at 1/{factor}: {}x{})",
+            if wearers == 1 { "" } else { "s" },
+            width.div_ceil(factor),
+            height.div_ceil(factor)
+        ),
         megapixels: f64::from(width) * f64::from(height) / 1e6,
         stages: vec![("decode", decode), ("detect", detect), ("track", track), ("paint", paint), ("encode", encode)],
         whole: stats(whole_ms),

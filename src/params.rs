@@ -92,6 +92,13 @@ pub struct DetectorParams {
     /// and its wearer's face is often still in view. Default 0.5; 1 gives
     /// the paper's behaviour.
     pub edge_min_pixels_fraction: f32,
+    /// An extension beyond the paper: detection and tracking run on the
+    /// frame shrunk by the largest whole factor up to this that keeps σ_l at
+    /// least 1.5 px and ζ₁ at least 64 px at the smaller size (see
+    /// [`crate::vision::working`]); boxes are mapped back rounded outwards.
+    /// Default 8 (2 at 640x480 with the paper's ζ₁, 5 at 1920x1080); 1 runs
+    /// them at the frame's own size, as the paper does.
+    pub max_downscale: u32,
 }
 
 impl Default for DetectorParams {
@@ -104,6 +111,7 @@ impl Default for DetectorParams {
             max_aspect: None,
             min_fill: 0.2,
             edge_min_pixels_fraction: 0.5,
+            max_downscale: 8,
         }
     }
 }
@@ -178,6 +186,7 @@ impl DetectorParams {
         Self {
             min_fill: 0.0,
             edge_min_pixels_fraction: 1.0,
+            max_downscale: 1,
             min_marker_pixels: Some(PAPER_MIN_MARKER_PIXELS),
             min_aspect: Some(PAPER_MIN_ASPECT),
             max_aspect: Some(PAPER_MAX_ASPECT),
@@ -448,6 +457,12 @@ impl Params {
             return Err(ParamsError::new(
                 "detector.edge_min_pixels_fraction",
                 format!("must be in (0, 1], got {}", d.edge_min_pixels_fraction),
+            ));
+        }
+        if !(1..=crate::vision::working::MAX_DOWNSCALE).contains(&d.max_downscale) {
+            return Err(ParamsError::new(
+                "detector.max_downscale",
+                format!("must be in 1..={}, got {}", crate::vision::working::MAX_DOWNSCALE, d.max_downscale),
             ));
         }
         if !PARTICLES_RANGE.contains(&t.particles) {

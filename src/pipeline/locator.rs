@@ -1,11 +1,18 @@
 //! The production [`FaceLocator`]: the static detector (phase B), the
 //! tracker (phase C) when enabled, and the face mapping (sections 4-5).
+//!
+//! Detector and tracker run at the working resolution
+//! ([`crate::vision::working`]): the frame shrunk by a whole factor chosen
+//! from the blur and the smallest marker. Their boxes are mapped back to the
+//! frame, rounded outwards, before the face ellipses are placed, so
+//! [`Located`] is always in the frame's own pixels.
 
 use super::{FaceLocator, Located};
 use crate::masking::{FaceMapping, Faces};
-use crate::params::Params;
+use crate::params::{Params, linear_scale};
 use crate::tracking::{DEFAULT_DT_S, Tracker, TrackerError};
-use crate::vision::{Detector, DetectorError, EtaTable};
+use crate::vision::working::{Shrinker, to_frame_box, working_factor, working_size};
+use crate::vision::{Detector, DetectorError, EtaMap, EtaTable};
 use image::RgbImage;
 use std::sync::Arc;
 use std::time::Instant;
@@ -24,6 +31,11 @@ pub struct MarkerLocator {
     detector: Detector,
     tracker: Option<Tracker>,
     face: FaceMapping,
+    /// The frame size seen last and its working factor.
+    working: Option<((u32, u32), u32)>,
+    shrinker: Shrinker,
+    /// The working frame's η map, reused frame to frame.
+    eta: EtaMap,
 }
 
 impl MarkerLocator {
@@ -42,34 +54,64 @@ impl MarkerLocator {
         // detector's, as filled in from the model's labelled marker sizes.
         let params = Params { detector: *detector.params(), ..params };
         let tracker = if tracking { Some(Tracker::new(params, seed)?) } else { None };
-        Ok(Self { detector, tracker, face })
+        Ok(Self { detector, tracker, face, working: None, shrinker: Shrinker::new(), eta: EtaMap::filled(0, 0, 0) })
     }
 
     pub fn is_tracking(&self) -> bool {
         self.tracker.is_some()
+    }
+
+    /// The whole factor by which a `width` x `height` frame is shrunk for
+    /// detection and tracking (1: the frame's own size).
+    pub fn working_factor(&self, width: u32, height: u32) -> u32 {
+        let d = self.detector.params();
+        let min_marker_px = d.zeta1_px() * linear_scale(width, height).powi(2);
+        working_factor(self.detector.blur_sigma_for(width, height), min_marker_px, d.max_downscale)
+    }
+
+    fn factor_for(&mut self, width: u32, height: u32) -> u32 {
+        match self.working {
+            Some((size, factor)) if size == (width, height) => factor,
+            _ => {
+                let factor = self.working_factor(width, height);
+                let (ww, wh) = working_size(width, height, factor);
+                tracing::info!(width, height, factor, working_width = ww, working_height = wh, "detection resolution");
+                self.working = Some(((width, height), factor));
+                factor
+            }
+        }
     }
 }
 
 impl FaceLocator for MarkerLocator {
     fn locate(&mut self, image: &RgbImage, dt_s: Option<f32>) -> Located {
         let started = Instant::now();
-        let out = self.detector.detect(image);
+        let factor = self.factor_for(image.width(), image.height());
+        let working = self.shrinker.shrink(image, factor);
+        let mut markers = self.detector.detect_into(working, &mut self.eta);
         let detected_at = Instant::now();
-        let (tracks, ellipses) = match self.tracker.as_mut() {
-            Some(tracker) => {
-                // After a reset the tracker has no filter the interval could move.
-                let tracks = tracker.update(&out.eta, &out.detections, dt_s.unwrap_or(DEFAULT_DT_S)).to_vec();
-                let ellipses = tracks.iter().map(|t| self.face.face_ellipse(&t.bbox)).collect();
-                (tracks, ellipses)
-            }
-            None => (Vec::new(), out.detections.iter().map(|d| self.face.face_ellipse(&d.bbox)).collect()),
+        let mut tracks = match self.tracker.as_mut() {
+            // After a reset the tracker has no filter the interval could move.
+            Some(tracker) => tracker.update(&self.eta, &markers.detections, dt_s.unwrap_or(DEFAULT_DT_S)).to_vec(),
+            None => Vec::new(),
+        };
+        let tracked_at = Instant::now();
+        // Back to the frame's pixels, rounded outwards.
+        for d in &mut markers.detections {
+            d.bbox = to_frame_box(&d.bbox, factor);
+            d.pixels = d.pixels.saturating_mul(factor * factor);
+        }
+        tracks.iter_mut().for_each(|t| t.bbox = to_frame_box(&t.bbox, factor));
+        let ellipses = match self.tracker {
+            Some(_) => tracks.iter().map(|t| self.face.face_ellipse(&t.bbox)).collect(),
+            None => markers.detections.iter().map(|d| self.face.face_ellipse(&d.bbox)).collect(),
         };
         Located {
-            detections: out.detections,
+            detections: markers.detections,
             tracks,
             faces: Faces::found_in(image, ellipses),
             detect: detected_at - started,
-            track: detected_at.elapsed(),
+            track: tracked_at - detected_at,
         }
     }
 
@@ -77,5 +119,95 @@ impl FaceLocator for MarkerLocator {
         if let Some(t) = self.tracker.as_mut() {
             t.reset();
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::MarkerBox;
+    use crate::masking::MarkerPreset;
+    use crate::params::DetectorParams;
+    use crate::vision::test_support::yellow_table;
+    use image::Rgb;
+
+    const YELLOW: Rgb<u8> = Rgb([240, 200, 30]);
+    const GRAY: Rgb<u8> = Rgb([90, 90, 100]);
+
+    /// A 1280x720 frame with hats of several sizes at odd offsets, one
+    /// against the right edge (1280 is not a multiple of the factor 3).
+    fn frame() -> RgbImage {
+        let hats = [(101, 57, 61, 37), (403, 300, 35, 22), (800, 455, 90, 50), (1250, 200, 30, 26)];
+        RgbImage::from_fn(1280, 720, |x, y| {
+            let hat = hats.iter().any(|&(x0, y0, w, h)| (x0..x0 + w).contains(&x) && (y0..y0 + h).contains(&y));
+            if hat { YELLOW } else { GRAY }
+        })
+    }
+
+    fn locator(max_downscale: u32, tracking: bool) -> MarkerLocator {
+        let params =
+            Params { detector: DetectorParams { max_downscale, ..DetectorParams::default() }, ..Params::default() };
+        MarkerLocator::new(yellow_table(), params, MarkerPreset::Hat.mapping(), tracking, 1).unwrap()
+    }
+
+    fn contains(outer: &MarkerBox, inner: &MarkerBox) -> bool {
+        outer.left() <= inner.left()
+            && outer.right() >= inner.right()
+            && outer.top() <= inner.top()
+            && outer.bottom() >= inner.bottom()
+    }
+
+    #[test]
+    fn markers_found_at_the_working_size_cover_those_found_at_full_size() {
+        let image = frame();
+        let mut full = locator(1, false);
+        let mut small = locator(8, false);
+        assert_eq!(full.working_factor(1280, 720), 1);
+        assert_eq!(small.working_factor(1280, 720), 3);
+        let want = full.locate(&image, None);
+        let got = small.locate(&image, None);
+        assert_eq!(want.detections.len(), 4, "{:?}", want.detections);
+        assert_eq!(got.detections.len(), 4, "{:?}", got.detections);
+        for (g, w) in got.detections.iter().zip(&want.detections) {
+            assert!(contains(&g.bbox, &w.bbox), "{:?} does not cover {:?}", g.bbox, w.bbox);
+            // Rounded outwards by at most a block and the margin on each side.
+            assert!(g.bbox.w - w.bbox.w <= 2.0 * (3.0 + 2.0) && g.bbox.h - w.bbox.h <= 10.0, "{g:?} vs {w:?}");
+            // Pixel counts are in the frame's pixels.
+            assert!((g.pixels as f32 / w.pixels as f32 - 1.0).abs() < 0.25, "{g:?} vs {w:?}");
+        }
+        // The faces are placed in the frame's pixels, and each covers the full-size one's box.
+        assert_eq!(got.faces.frame_size(), (1280, 720));
+        for (g, w) in got.faces.ellipses().iter().zip(want.faces.ellipses()) {
+            assert!(contains(&g.bounding_box(), &w.bounding_box()), "{g:?} vs {w:?}");
+        }
+    }
+
+    #[test]
+    fn the_tracker_runs_at_the_working_size_and_answers_in_frame_pixels() {
+        let image = frame();
+        let mut small = locator(8, true);
+        let mut last = Located::default();
+        for _ in 0..5 {
+            last = small.locate(&image, Some(0.1));
+        }
+        let filters: Vec<_> = last.tracks.iter().filter(|t| t.kind == crate::tracking::TrackKind::Filter).collect();
+        assert_eq!(filters.len(), 4, "{:?}", last.tracks);
+        for d in &last.detections {
+            let t = filters.iter().find(|t| t.bbox.iom(&d.bbox) > 0.5).expect("a filter on every hat");
+            assert!((t.bbox.x - d.bbox.x).abs() < 6.0 && (t.bbox.y - d.bbox.y).abs() < 6.0, "{t:?} vs {d:?}");
+        }
+    }
+
+    #[test]
+    fn small_markers_keep_the_full_resolution() {
+        // ζ₁ = 20 px at 640x480 is 135 px at 1920x1080: a factor of 2 would leave 34 < 64.
+        let params = Params {
+            detector: DetectorParams { min_marker_pixels: Some(20.0), ..DetectorParams::default() },
+            ..Params::default()
+        };
+        let l = MarkerLocator::new(yellow_table(), params, MarkerPreset::Hat.mapping(), false, 1).unwrap();
+        assert_eq!(l.working_factor(1920, 1080), 1);
+        assert_eq!(locator(8, false).working_factor(1920, 1080), 5);
+        assert_eq!(locator(8, false).working_factor(640, 480), 2);
     }
 }

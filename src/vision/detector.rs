@@ -62,6 +62,14 @@ pub struct DetectorOutput {
     pub rejected: Rejections,
 }
 
+/// One frame's markers, without the η map ([`Detector::detect_into`]).
+#[derive(Debug, Clone, Default)]
+pub struct Markers {
+    /// Accepted markers, in the order of their top-left-most pixel.
+    pub detections: Vec<Detection>,
+    pub rejected: Rejections,
+}
+
 /// Finds markers in frames. Holds scratch buffers, so one detector serves
 /// one sequential stream of frames; clones share the table.
 #[derive(Debug, Clone)]
@@ -127,6 +135,15 @@ impl Detector {
     /// classification run on the current rayon pool: call this from a
     /// blocking thread, never from a tokio worker.
     pub fn detect(&mut self, image: &RgbImage) -> DetectorOutput {
+        let mut eta = EtaMap::filled(0, 0, 0);
+        let Markers { detections, rejected } = self.detect_into(image, &mut eta);
+        DetectorOutput { detections, eta, rejected }
+    }
+
+    /// [`Detector::detect`] writing the η map into `eta` (reshaped to the
+    /// frame), so that a stream of frames of one size allocates no map per
+    /// frame: the per-frame path.
+    pub fn detect_into(&mut self, image: &RgbImage, eta: &mut EtaMap) -> Markers {
         let (width, height) = image.dimensions();
         if self.blur.as_ref().is_none_or(|(size, _)| *size != (width, height)) {
             self.blur = Some(((width, height), GaussianBlur::new(self.blur_sigma_for(width, height))));
@@ -134,12 +151,12 @@ impl Detector {
         if let Some((_, blur)) = self.blur.as_mut() {
             blur.apply(image, &mut self.blurred);
         }
-        let mut eta = EtaMap::filled(width, height, 0);
+        eta.reshape(width, height);
         self.table.classify_into(&self.blurred, eta.as_raw_mut());
         self.finder.find(eta.as_raw(), width, self.table.threshold_q(), &mut self.components);
 
         let (detections, rejected) = select_markers(&self.components, &self.params, width, height);
-        DetectorOutput { detections, eta, rejected }
+        Markers { detections, rejected }
     }
 }
 

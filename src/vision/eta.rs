@@ -25,6 +25,15 @@ impl EtaMap {
         Self { width, height, data: vec![q; width as usize * height as usize] }
     }
 
+    /// Makes this a `width` x `height` map, keeping its buffer: no
+    /// allocation while the size stays the same. Pixel values are left as
+    /// they were (the detector overwrites every one).
+    pub fn reshape(&mut self, width: u32, height: u32) {
+        self.width = width;
+        self.height = height;
+        self.data.resize(width as usize * height as usize, 0);
+    }
+
     /// A map whose pixel `(u, v)` is `f(u, v)`.
     pub fn from_fn(width: u32, height: u32, mut f: impl FnMut(u32, u32) -> u8) -> Self {
         let mut data = Vec::with_capacity(width as usize * height as usize);

@@ -3,7 +3,7 @@
 //!
 //! ```text
 //! training:  image + label mask ─blur─► (r,g,b,m) samples ─AdaBoost─► Model (JSON)
-//! detection: frame ─blur─► η via EtaTable ─threshold─► components ─ζ₁,ζ₂,ζ₃─► Detections + EtaMap
+//! detection: frame ─shrink─► ─blur─► η via EtaTable ─threshold─► components ─ζ₁,ζ₂,ζ₃─► Detections + EtaMap
 //! ```
 
 pub mod adaboost;
@@ -18,12 +18,13 @@ pub mod samples;
 pub mod sizes;
 pub mod table;
 #[cfg(test)]
-mod test_support;
+pub(crate) mod test_support;
 pub mod train;
+pub mod working;
 
 pub use adaboost::{Model, ModelError, Polarity, Stump, TrainingSummary};
 pub use blur::{GaussianBlur, gaussian_blur};
-pub use detector::{Detector, DetectorError, DetectorOutput, Rejections};
+pub use detector::{Detector, DetectorError, DetectorOutput, Markers, Rejections};
 pub use eta::{Detection, EtaMap};
 pub use features::{Dim, FeatureSet, features9};
 pub use samples::{Label, Sample};

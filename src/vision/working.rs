@@ -1,0 +1,222 @@
+//! The working resolution: detection and tracking on a smaller copy of the
+//! frame, an extension beyond the paper (whose camera sent 640x480).
+//!
+//! The classifier sees *blurred* colors (σ_l, paper 7.2), and σ_l scales
+//! with the frame: 3.7 px at 640x480, 9.6 px at 1920x1080. A frame blurred
+//! that much carries no detail finer than a few pixels, so detecting on a
+//! copy shrunk by a whole factor `s` (the mean of every `s` x `s` block)
+//! and blurred with σ_l / s gives nearly the same η map, one sample per
+//! block, at 1/s² of the cost of the blur, the classification, the
+//! components and the tracker's integral image. Every length and count of
+//! [`crate::params`] is stated at 640x480 and scaled to the frame it runs
+//! on, so the detector and tracker need no change: they run on the small
+//! frame as on a camera of that size. (The block mean adds a variance of
+//! `(s² − 1) / 12` full-size px² to the blur's σ_l², under 3% of it
+//! within the limits below, so σ_l is not corrected for it.)
+//!
+//! **How small.** `s` is the largest whole factor, up to
+//! [`crate::params::DetectorParams::max_downscale`], that keeps
+//! * σ_l at the working size at least [`MIN_WORKING_SIGMA_PX`], so the
+//!   blur, not the block mean, still sets what the classifier sees; and
+//! * ζ₁ (the smallest marker, in pixels) at the working size at least
+//!   [`MIN_WORKING_MARKER_PX`], so the smallest marker the camera is set
+//!   up for still has a shape that ζ₂, ζ₃ and the fill test can judge.
+//!
+//! A camera set up for small markers (ζ₁ from labelled training frames)
+//! therefore keeps its full resolution, whatever its frame size.
+//!
+//! **Rounded outwards.** A marker box found at the working size is mapped
+//! back to the frame as `s` times its edges, then grown by `s − 1` pixels on
+//! every side: a block whose mean fell just below the threshold can still
+//! hold up to `s − 1` columns (or rows) of marker pixels that a full-size
+//! detection would have included. At `s = 1` the map is the identity.
+
+use crate::geometry::MarkerBox;
+use image::RgbImage;
+use rayon::prelude::*;
+
+/// The blur's σ at the working size must stay at least this, pixels.
+pub const MIN_WORKING_SIGMA_PX: f32 = 1.5;
+/// ζ₁ at the working size must stay at least this, pixels.
+pub const MIN_WORKING_MARKER_PX: f32 = 64.0;
+/// Largest shrink factor `max_downscale` may allow.
+pub const MAX_DOWNSCALE: u32 = 16;
+
+/// The shrink factor for a frame whose blur σ is `sigma_px` and whose
+/// smallest marker is `min_marker_px` pixels (both in the frame's own
+/// pixels), at most `max_downscale` (at least 1).
+pub fn working_factor(sigma_px: f32, min_marker_px: f32, max_downscale: u32) -> u32 {
+    let mut s = max_downscale.clamp(1, MAX_DOWNSCALE);
+    while s > 1 {
+        let f = s as f32;
+        if sigma_px / f >= MIN_WORKING_SIGMA_PX && min_marker_px / (f * f) >= MIN_WORKING_MARKER_PX {
+            break;
+        }
+        s -= 1;
+    }
+    s
+}
+
+/// Size of a `width` x `height` frame shrunk by `factor`: every partial
+/// block at the right and bottom edges is kept (as the mean of the pixels it
+/// has), so no column or row of the frame goes unexamined.
+pub fn working_size(width: u32, height: u32, factor: u32) -> (u32, u32) {
+    let s = factor.max(1);
+    (width.div_ceil(s), height.div_ceil(s))
+}
+
+/// A marker box at the working size mapped to the frame, rounded outwards
+/// (see the module docs).
+pub fn to_frame_box(b: &MarkerBox, factor: u32) -> MarkerBox {
+    if factor <= 1 {
+        return *b;
+    }
+    let s = factor as f32;
+    let grow = 2.0 * (s - 1.0);
+    MarkerBox::new(b.x * s, b.y * s, b.w * s + grow, b.h * s + grow)
+}
+
+/// Shrinks frames by a whole factor; keeps its buffer across frames, so
+/// the per-frame path allocates nothing while the frame size stays.
+#[derive(Debug, Clone, Default)]
+pub struct Shrinker {
+    out: RgbImage,
+}
+
+impl Shrinker {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// `src` shrunk by `factor` (the rounded mean of each block), or `src`
+    /// itself when `factor` is 1. Rows run in parallel on the current rayon
+    /// pool.
+    pub fn shrink<'a>(&'a mut self, src: &'a RgbImage, factor: u32) -> &'a RgbImage {
+        if factor <= 1 {
+            return src;
+        }
+        let (w, h) = working_size(src.width(), src.height(), factor);
+        if self.out.dimensions() != (w, h) {
+            self.out = RgbImage::new(w, h);
+        }
+        shrink_into(src, factor as usize, &mut self.out);
+        &self.out
+    }
+}
+
+/// The block means of `src` into `dst` (already of the working size).
+fn shrink_into(src: &RgbImage, s: usize, dst: &mut RgbImage) {
+    let (width, height) = (src.width() as usize, src.height() as usize);
+    let out_width = dst.width() as usize;
+    if out_width == 0 || dst.height() == 0 {
+        return;
+    }
+    let src_stride = width * 3;
+    let src_raw: &[u8] = src.as_raw();
+    let out_stride = out_width * 3;
+    let dst_raw: &mut [u8] = dst.as_mut();
+    dst_raw.par_chunks_mut(out_stride).enumerate().for_each_init(
+        || vec![0u32; src_stride],
+        |columns, (oy, out)| {
+            let rows = oy * s..((oy + 1) * s).min(height);
+            let row_count = rows.len() as u32;
+            // Sum the block's rows per column and channel (vectorizes).
+            columns.iter_mut().for_each(|c| *c = 0);
+            for y in rows {
+                let row = &src_raw[y * src_stride..(y + 1) * src_stride];
+                columns.iter_mut().zip(row).for_each(|(c, &v)| *c += u32::from(v));
+            }
+            // Then the block's columns, and the rounded mean.
+            for (ox, px) in out.chunks_exact_mut(3).enumerate() {
+                let x0 = ox * s;
+                let x1 = (x0 + s).min(width);
+                let n = row_count * (x1 - x0) as u32;
+                for (c, o) in px.iter_mut().enumerate() {
+                    let sum: u32 = (x0..x1).map(|x| columns[x * 3 + c]).sum();
+                    *o = ((sum + n / 2) / n) as u8;
+                }
+            }
+        },
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use image::Rgb;
+
+    #[test]
+    fn the_factor_keeps_the_blur_and_the_smallest_marker_resolved() {
+        // 640x480 defaults: σ 3.7 px, ζ₁ 300 px.
+        assert_eq!(working_factor(3.7, 300.0, 8), 2);
+        // 1920x1080: σ 9.6 px, ζ₁ 2025 px; ζ₁ limits to 5 (2025 / 36 < 64).
+        assert_eq!(working_factor(9.6, 2025.0, 8), 5);
+        // Small labelled markers keep full resolution.
+        assert_eq!(working_factor(9.6, 100.0, 8), 1);
+        // A weak blur keeps full resolution.
+        assert_eq!(working_factor(2.0, 5000.0, 8), 1);
+        // The configured cap wins, and 0 means 1.
+        assert_eq!(working_factor(9.6, 2025.0, 3), 3);
+        assert_eq!(working_factor(9.6, 2025.0, 1), 1);
+        assert_eq!(working_factor(9.6, 2025.0, 0), 1);
+        assert_eq!(working_factor(1e4, 1e9, 1000), MAX_DOWNSCALE);
+    }
+
+    #[test]
+    fn block_means_are_exact_and_partial_blocks_are_kept() {
+        // 5x3 frame, factor 2: a 3x2 working frame whose last column and row
+        // are the means of partial blocks.
+        let src = RgbImage::from_fn(5, 3, |x, y| Rgb([(x * 10 + y) as u8, (x * 50) as u8, 255]));
+        let mut shrinker = Shrinker::new();
+        let out = shrinker.shrink(&src, 2).clone();
+        assert_eq!(out.dimensions(), (3, 2));
+        let src_ref = &src;
+        let mean = |xs: &[u32], ys: &[u32], c: usize| {
+            let v: Vec<u32> =
+                ys.iter().flat_map(|&y| xs.iter().map(move |&x| src_ref.get_pixel(x, y).0[c] as u32)).collect();
+            ((v.iter().sum::<u32>() as f64) / v.len() as f64).round() as u8
+        };
+        for (ox, xs) in [vec![0, 1], vec![2, 3], vec![4]].iter().enumerate() {
+            for (oy, ys) in [vec![0, 1], vec![2]].iter().enumerate() {
+                for c in 0..3 {
+                    assert_eq!(out.get_pixel(ox as u32, oy as u32).0[c], mean(xs, ys, c), "({ox}, {oy}) channel {c}");
+                }
+            }
+        }
+        // Factor 1 is the frame itself, without a copy.
+        assert!(std::ptr::eq(shrinker.shrink(&src, 1), &src));
+    }
+
+    #[test]
+    fn boxes_map_back_outwards_and_identity_at_full_size() {
+        let b = MarkerBox::from_pixel_bounds(10, 20, 14, 23);
+        assert_eq!(to_frame_box(&b, 1), b);
+        let f = to_frame_box(&b, 3);
+        // Blocks 10..14 are full columns 30..42; grown by 2 on each side.
+        assert_eq!((f.left(), f.right(), f.top(), f.bottom()), (28.0, 44.0, 58.0, 71.0));
+    }
+
+    #[test]
+    fn a_marker_shrunk_and_mapped_back_covers_the_full_size_marker() {
+        // A block of marker color at odd offsets: its shrunk bounds, mapped
+        // back, contain the full-size bounds for every factor.
+        for s in 2..=5u32 {
+            for (x0, y0, w, h) in [(13u32, 7u32, 21u32, 9u32), (40, 33, 8, 14)] {
+                let src = RgbImage::from_fn(97, 61, |x, y| {
+                    if (x0..x0 + w).contains(&x) && (y0..y0 + h).contains(&y) { Rgb([255; 3]) } else { Rgb([0; 3]) }
+                });
+                let out = Shrinker::new().shrink(&src, s).clone();
+                // Working pixels whose block is at least a quarter marker.
+                let marked: Vec<(u32, u32)> =
+                    out.enumerate_pixels().filter(|p| p.2.0[0] >= 64).map(|(x, y, _)| (x, y)).collect();
+                let bx0 = marked.iter().map(|p| p.0).min().unwrap();
+                let bx1 = marked.iter().map(|p| p.0).max().unwrap() + 1;
+                let by0 = marked.iter().map(|p| p.1).min().unwrap();
+                let by1 = marked.iter().map(|p| p.1).max().unwrap() + 1;
+                let f = to_frame_box(&MarkerBox::from_pixel_bounds(bx0, by0, bx1, by1), s);
+                assert!(f.left() <= x0 as f32 && f.right() >= (x0 + w) as f32, "s {s}: {f:?}");
+                assert!(f.top() <= y0 as f32 && f.bottom() >= (y0 + h) as f32, "s {s}: {f:?}");
+            }
+        }
+    }
+}

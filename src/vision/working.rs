@@ -76,7 +76,8 @@ pub fn to_frame_box(b: &MarkerBox, factor: u32) -> MarkerBox {
     MarkerBox::new(b.x * s, b.y * s, b.w * s + grow, b.h * s + grow)
 }
 
-/// Shrinks frames by a whole factor; keeps its buffer across frames, so
+/// Shrinks frames by a whole factor (each working pixel the mean of its
+/// block, within one level); keeps its buffer across frames, so
 /// the per-frame path allocates nothing while the frame size stays.
 #[derive(Debug, Clone, Default)]
 pub struct Shrinker {
@@ -114,30 +115,61 @@ fn shrink_into(src: &RgbImage, s: usize, dst: &mut RgbImage) {
     let src_stride = width * 3;
     let src_raw: &[u8] = src.as_raw();
     let out_stride = out_width * 3;
+    // Whole blocks per row; a last partial block (width not a multiple of s) is summed apart.
+    let whole = width / s;
+    let span = whole * s * 3;
     let dst_raw: &mut [u8] = dst.as_mut();
     dst_raw.par_chunks_mut(out_stride).enumerate().for_each_init(
-        || vec![0u32; src_stride],
-        |columns, (oy, out)| {
+        || (vec![0u16; src_stride], vec![0u16; span]),
+        |(columns, blocks), (oy, out)| {
             let rows = oy * s..((oy + 1) * s).min(height);
-            let row_count = rows.len() as u32;
-            // Sum the block's rows per column and channel (vectorizes).
-            columns.iter_mut().for_each(|c| *c = 0);
+            let row_count = rows.len();
+            // The block's rows, summed per column and channel. A block sum is
+            // at most 255 * 16 * 16 < 2^16 (s <= MAX_DOWNSCALE), so u16
+            // lanes hold it: twice the lanes of u32.
+            columns.fill(0);
             for y in rows {
                 let row = &src_raw[y * src_stride..(y + 1) * src_stride];
-                columns.iter_mut().zip(row).for_each(|(c, &v)| *c += u32::from(v));
+                columns.iter_mut().zip(row).for_each(|(c, &v)| *c += u16::from(v));
             }
-            // Then the block's columns, and the rounded mean.
-            for (ox, px) in out.chunks_exact_mut(3).enumerate() {
-                let x0 = ox * s;
-                let x1 = (x0 + s).min(width);
-                let n = row_count * (x1 - x0) as u32;
-                for (c, o) in px.iter_mut().enumerate() {
-                    let sum: u32 = (x0..x1).map(|x| columns[x * 3 + c]).sum();
-                    *o = ((sum + n / 2) / n) as u8;
+            // `blocks[i]`: the sum of `s` pixels from column-channel `i` on,
+            // by contiguous shifted adds (vectorized); one entry in `3 s` is read.
+            blocks.copy_from_slice(&columns[..span]);
+            for k in 1..s {
+                let shifted = &columns[3 * k..span];
+                blocks[..span - 3 * k].iter_mut().zip(shifted).for_each(|(b, &c)| *b += c);
+            }
+            let recip = reciprocal_q16(row_count * s);
+            for (px, block) in out[..3 * whole].chunks_exact_mut(3).zip(blocks.chunks_exact(3 * s)) {
+                for (o, &sum) in px.iter_mut().zip(block) {
+                    *o = mean_byte(u32::from(sum), recip);
+                }
+            }
+            if whole < out_width {
+                let rest = &columns[span..];
+                let recip = reciprocal_q16(row_count * (width - whole * s));
+                for (c, o) in out[3 * whole..].iter_mut().enumerate() {
+                    *o = mean_byte(rest.iter().skip(c).step_by(3).map(|&v| u32::from(v)).sum(), recip);
                 }
             }
         },
     );
+}
+
+/// `round(2¹⁶ / n)` for a block of `n` pixels.
+fn reciprocal_q16(n: usize) -> u32 {
+    let n = n.max(1) as u32;
+    ((1 << 16) + n / 2) / n
+}
+
+/// The mean `sum / n` rounded to a byte, with `recip` from
+/// [`reciprocal_q16`]: one multiply instead of a division (which cost more
+/// than the rest of the shrink). Within one level of the exact rounded
+/// mean (the reciprocal is off by at most 2⁻¹⁷ of 2¹⁶), exact when `n` is a
+/// power of two.
+#[inline(always)]
+fn mean_byte(sum: u32, recip: u32) -> u8 {
+    ((sum * recip + (1 << 15)) >> 16).min(255) as u8
 }
 
 #[cfg(test)]
@@ -163,7 +195,7 @@ mod tests {
     }
 
     #[test]
-    fn block_means_are_exact_and_partial_blocks_are_kept() {
+    fn block_means_are_within_a_level_and_partial_blocks_are_kept() {
         // 5x3 frame, factor 2: a 3x2 working frame whose last column and row
         // are the means of partial blocks.
         let src = RgbImage::from_fn(5, 3, |x, y| Rgb([(x * 10 + y) as u8, (x * 50) as u8, 255]));
@@ -179,7 +211,8 @@ mod tests {
         for (ox, xs) in [vec![0, 1], vec![2, 3], vec![4]].iter().enumerate() {
             for (oy, ys) in [vec![0, 1], vec![2]].iter().enumerate() {
                 for c in 0..3 {
-                    assert_eq!(out.get_pixel(ox as u32, oy as u32).0[c], mean(xs, ys, c), "({ox}, {oy}) channel {c}");
+                    let (got, want) = (out.get_pixel(ox as u32, oy as u32).0[c], mean(xs, ys, c));
+                    assert!(got.abs_diff(want) <= 1, "({ox}, {oy}) channel {c}: {got} vs {want}");
                 }
             }
         }

@@ -8,8 +8,15 @@
 //! `cargo bench --bench proxy` (release). Optional arguments: the camera
 //! counts, e.g. `cargo bench --bench proxy -- 1 10`, `--queue-frames N` to
 //! override the pipeline's queue length (default 2) and `--mask-workers N`
-//! the number of mask threads (default one per core). `RAYON_NUM_THREADS`
-//! sizes rayon's pool as usual.
+//! the number of mask threads (default one per core), `--tokio-workers N`
+//! the proxy runtime's worker threads (default one per core, as `serve`).
+//! `RAYON_NUM_THREADS` sizes rayon's pool as usual.
+//!
+//! After the table it prints, per thread group (by thread name: `mask-N`,
+//! `proxy-tokio`, `rayon-N`, `bench-harness` for the fake cameras and
+//! viewers), the cores used over the window and the context switches per
+//! masked frame, from /proc/self/task/*/{stat,status}: the proxy's own share
+//! apart from the benchmark's cameras and viewers.
 //!
 //! Cameras and viewers run on their own one-thread tokio runtime; the proxy
 //! gets a runtime like `respectful serve`'s, plus its pool of mask threads
@@ -151,6 +158,84 @@ fn cpu_seconds() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
+/// CPU seconds and voluntary / involuntary context switches of one thread
+/// group, summed over the threads whose name maps to it.
+#[derive(Debug, Clone, Copy, Default)]
+struct ThreadUse {
+    cpu_s: f64,
+    user_s: f64,
+    voluntary: u64,
+    involuntary: u64,
+}
+
+/// Which component a thread belongs to, by its name: the proxy's mask
+/// threads (`mask-N`), its tokio runtime (`proxy-tokio`), rayon's shared
+/// pool (`rayon-N`, named by this bench), the benchmark's own cameras and
+/// viewers (`bench-harness`), and everything else (the main thread, tokio's
+/// blocking threads).
+fn thread_group(name: &str) -> &'static str {
+    if name.starts_with("mask-") {
+        "mask threads"
+    } else if name.starts_with("proxy-tokio") {
+        "proxy tokio"
+    } else if name.starts_with("rayon-") {
+        "rayon pool"
+    } else if name.starts_with("bench-harness") {
+        "bench cameras+viewers"
+    } else {
+        "other"
+    }
+}
+
+/// Per-group thread use of this process so far (Linux; USER_HZ = 100).
+fn thread_use() -> HashMap<&'static str, ThreadUse> {
+    let mut groups: HashMap<&'static str, ThreadUse> = HashMap::new();
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return groups };
+    for task in tasks.flatten() {
+        let dir = task.path();
+        let (Ok(stat), Ok(status)) =
+            (std::fs::read_to_string(dir.join("stat")), std::fs::read_to_string(dir.join("status")))
+        else {
+            continue;
+        };
+        let Some((head, rest)) = stat.rsplit_once(')') else { continue };
+        let name = head.split_once('(').map_or("", |(_, n)| n);
+        let fields: Vec<&str> = rest.split_whitespace().collect();
+        let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok()).unwrap_or(0.0);
+        let switches = |key: &str| {
+            status.lines().find_map(|l| l.strip_prefix(key)).and_then(|v| v.trim().parse::<u64>().ok()).unwrap_or(0)
+        };
+        let g = groups.entry(thread_group(name)).or_default();
+        g.user_s += ticks(11) / 100.0;
+        g.cpu_s += (ticks(11) + ticks(12)) / 100.0;
+        g.voluntary += switches("voluntary_ctxt_switches:");
+        g.involuntary += switches("nonvoluntary_ctxt_switches:");
+    }
+    groups
+}
+
+/// Thread use over a window, per group: `after - before`.
+fn thread_use_delta(
+    before: &HashMap<&'static str, ThreadUse>,
+    after: &HashMap<&'static str, ThreadUse>,
+) -> Vec<(&'static str, ThreadUse)> {
+    let mut rows: Vec<_> = after
+        .iter()
+        .map(|(k, a)| {
+            let b = before.get(k).copied().unwrap_or_default();
+            let d = ThreadUse {
+                cpu_s: a.cpu_s - b.cpu_s,
+                user_s: a.user_s - b.user_s,
+                voluntary: a.voluntary.saturating_sub(b.voluntary),
+                involuntary: a.involuntary.saturating_sub(b.involuntary),
+            };
+            (*k, d)
+        })
+        .collect();
+    rows.sort_by_key(|(k, _)| *k);
+    rows
+}
+
 fn loadavg() -> String {
     std::fs::read_to_string("/proc/loadavg").map(|s| s.trim().to_string()).unwrap_or_else(|_| "?".into())
 }
@@ -169,6 +254,10 @@ struct Outcome {
     max_ms: f64,
     /// Cores this process used over the window (proxy, cameras, viewers).
     cores_used: f64,
+    /// Length of the window, seconds.
+    secs: f64,
+    /// Per thread group over the window.
+    threads: Vec<(&'static str, ThreadUse)>,
 }
 
 /// Overrides of the defaults.
@@ -176,6 +265,8 @@ struct Outcome {
 struct Options {
     queue_frames: Option<usize>,
     mask_workers: Option<usize>,
+    /// Worker threads of the proxy's tokio runtime (default: one per core, as `serve`).
+    tokio_workers: Option<usize>,
 }
 
 fn run(
@@ -185,7 +276,12 @@ fn run(
     clip: &Arc<Vec<Bytes>>,
     harness: &tokio::runtime::Runtime,
 ) -> Outcome {
-    let proxy_rt = tokio::runtime::Runtime::new().expect("proxy runtime");
+    // Like `respectful serve`'s runtime (one worker per core), with named threads.
+    let mut proxy_rt = tokio::runtime::Builder::new_multi_thread();
+    if let Some(w) = options.tokio_workers {
+        proxy_rt.worker_threads(w);
+    }
+    let proxy_rt = proxy_rt.enable_all().thread_name("proxy-tokio").build().expect("proxy runtime");
     let shutdown = CancellationToken::new();
     // Cameras on the harness runtime.
     let mut sends: Vec<SendTimes> = Vec::new();
@@ -256,10 +352,10 @@ fn run(
         )
     };
     std::thread::sleep(WARMUP);
-    let (t0, m0, cpu0) = (Instant::now(), metrics(&client), cpu_seconds());
+    let (t0, m0, cpu0, threads0) = (Instant::now(), metrics(&client), cpu_seconds(), thread_use());
     let sent0: usize = sends.iter().map(|s| s.lock().expect("sends").len()).sum();
     std::thread::sleep(WINDOW);
-    let (t1, m1, cpu1) = (Instant::now(), metrics(&client), cpu_seconds());
+    let (t1, m1, cpu1, threads1) = (Instant::now(), metrics(&client), cpu_seconds(), thread_use());
     let sent1: usize = sends.iter().map(|s| s.lock().expect("sends").len()).sum();
     let secs = (t1 - t0).as_secs_f64();
 
@@ -299,13 +395,19 @@ fn run(
         p99_ms: percentile(&latencies, 0.99),
         max_ms: latencies.last().copied().unwrap_or(f64::NAN),
         cores_used: (cpu1 - cpu0) / secs,
+        secs,
+        threads: thread_use_delta(&threads0, &threads1),
     }
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let flag = |name: &str| args.iter().position(|a| a == name).and_then(|i| args.get(i + 1)?.parse().ok());
-    let options = Options { queue_frames: flag("--queue-frames"), mask_workers: flag("--mask-workers") };
+    let options = Options {
+        queue_frames: flag("--queue-frames"),
+        mask_workers: flag("--mask-workers"),
+        tokio_workers: flag("--tokio-workers"),
+    };
     let counts: Vec<usize> = args
         .iter()
         .enumerate()
@@ -313,6 +415,8 @@ fn main() {
         .filter_map(|(_, a)| a.parse().ok())
         .collect();
     let counts = if counts.is_empty() { vec![1, 10, 40] } else { counts };
+    // Named, so the per-thread figures can tell rayon's pool apart (sized as rayon would: RAYON_NUM_THREADS or one per core).
+    rayon::ThreadPoolBuilder::new().thread_name(|i| format!("rayon-{i}")).build_global().expect("rayon's pool");
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!("respectful proxy benchmark: {cores} cores, load average before: {}", loadavg());
     let t = Instant::now();
@@ -334,17 +438,23 @@ fn main() {
     );
     println!(
         "each camera sends at 10 fps; {:.0} s warm-up, then a {:.0} s window; rates are frames/s over the window; \
-         queue_frames {}, mask_workers {}, rayon threads {}",
+         queue_frames {}, mask_workers {}, rayon threads {}, proxy tokio workers {}",
         WARMUP.as_secs_f64(),
         WINDOW.as_secs_f64(),
         options.queue_frames.map_or("2 (default)".to_string(), |q| q.to_string()),
         options
             .mask_workers
             .map_or(format!("{} (default)", respectful::config::default_mask_workers()), |w| w.to_string()),
-        rayon::current_num_threads()
+        rayon::current_num_threads(),
+        options.tokio_workers.map_or(format!("{cores} (default)"), |w| w.to_string())
     );
     let clip = Arc::new(clip);
-    let harness = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().expect("rt");
+    let harness = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("bench-harness")
+        .enable_all()
+        .build()
+        .expect("rt");
     let mut rows = Vec::new();
     for n in counts {
         let o = run(n, options, &table, &clip, &harness);
@@ -384,6 +494,33 @@ fn main() {
             o.max_ms,
             o.cores_used
         );
+    }
+    println!("\nper thread group over the window: cores (user share), context switches per masked frame");
+    for o in &rows {
+        let secs = o.secs;
+        let masked = (o.masked_fps * secs).max(1.0);
+        let proxy: f64 = o
+            .threads
+            .iter()
+            .filter(|(g, _)| g.starts_with("mask") || g.starts_with("proxy") || g.starts_with("rayon"))
+            .map(|(_, t)| t.cpu_s)
+            .sum();
+        println!(
+            "  {:>3} cameras: proxy {:.2} cores ({:.2} ms CPU per masked frame)",
+            o.cameras,
+            proxy / secs,
+            proxy * 1e3 / masked
+        );
+        for (group, t) in &o.threads {
+            println!(
+                "      {:<22} {:>5.2} cores ({:>3.0}% user)  {:>6.2} voluntary + {:>5.2} involuntary switches per frame",
+                group,
+                t.cpu_s / secs,
+                if t.cpu_s > 0.0 { 100.0 * t.user_s / t.cpu_s } else { 0.0 },
+                t.voluntary as f64 / masked,
+                t.involuntary as f64 / masked
+            );
+        }
     }
     println!("(latency over masked parts only: camera send of frame i -> viewer receipt of X-Frame-Seq i;");
     println!(" cores = CPU time this process got over the window / wall time, out of {cores})");

@@ -44,6 +44,10 @@ struct RunState {
     ready: VecDeque<usize>,
     turns: Vec<Turn>,
     closed: bool,
+    /// Threads blocked in [`Scheduler::next`] (or woken and not yet back
+    /// in it). A thread not counted here looks at the ready list before it
+    /// waits, so a camera pushed while no thread is idle needs no wake-up.
+    idle: usize,
 }
 
 /// Which camera a thread masks next. Lock order: the run state may be held
@@ -70,8 +74,13 @@ impl Scheduler {
         }
         s.turns[i] = Turn::Waiting;
         s.ready.push_back(i);
+        let idle = s.idle > 0;
         drop(s);
-        self.wake.notify_one();
+        // std's condvar makes a futex call on every notify, waiter or not:
+        // under load (every thread busy) each frame would pay one for nothing.
+        if idle {
+            self.wake.notify_one();
+        }
     }
 
     /// Blocks until a camera is ready and takes it; `None` once closed.
@@ -86,7 +95,9 @@ impl Scheduler {
                 s.turns[i] = Turn::Busy;
                 return Some(i);
             }
+            s.idle += 1;
             s = self.wake.wait(s).unwrap_or_else(PoisonError::into_inner);
+            s.idle -= 1;
         }
     }
 
@@ -98,9 +109,12 @@ impl Scheduler {
         if !s.closed && !self.queues[i].is_empty() {
             s.turns[i] = Turn::Waiting;
             s.ready.push_back(i);
-            // Keeps "every listed camera has a wake-up" simple; free when nobody waits.
+            // This thread takes it itself if no other is idle (it calls `next` now).
+            let idle = s.idle > 0;
             drop(s);
-            self.wake.notify_one();
+            if idle {
+                self.wake.notify_one();
+            }
         } else {
             s.turns[i] = Turn::Idle;
         }
@@ -121,6 +135,8 @@ impl Scheduler {
 struct Camera {
     worker: Worker,
     state: LoopState,
+    /// The camera's span for its log lines, made once (not per frame).
+    span: tracing::Span,
 }
 
 /// Ingest's handle on one camera's queue.
@@ -166,12 +182,18 @@ impl MaskPool {
                 ready: VecDeque::with_capacity(queues.len()),
                 turns: vec![Turn::Idle; queues.len()],
                 closed: false,
+                idle: 0,
             }),
             queues,
             wake: Condvar::new(),
         });
-        let cameras: Arc<[Mutex<Camera>]> =
-            workers.into_iter().map(|worker| Mutex::new(Camera { worker, state: LoopState::default() })).collect();
+        let cameras: Arc<[Mutex<Camera>]> = workers
+            .into_iter()
+            .map(|worker| {
+                let span = tracing::info_span!("camera", camera = %worker.camera_id);
+                Mutex::new(Camera { worker, state: LoopState::default(), span })
+            })
+            .collect();
         let mut pool = MaskPool { scheduler, threads: Vec::new() };
         let threads = threads.clamp(1, MAX_MASK_THREADS);
         // With several mask threads, frames of different cameras already run
@@ -247,8 +269,7 @@ fn serve(scheduler: &Scheduler, cameras: &[Mutex<Camera>], inline: bool) {
         if let Some(frame) = scheduler.queues[i].pop() {
             // Uncontended: only the thread holding camera i's turn locks it.
             let mut camera = cameras[i].lock().unwrap_or_else(PoisonError::into_inner);
-            let Camera { worker, state } = &mut *camera;
-            let span = tracing::info_span!("camera", camera = %worker.camera_id);
+            let Camera { worker, state, span } = &mut *camera;
             let _enter = span.enter();
             match &own_pool {
                 Some(pool) => pool.install(|| worker.step(frame, state)),

@@ -16,7 +16,7 @@
 
 use bytes::Bytes;
 use image::RgbImage;
-use respectful::codec::{DecodeLimits, JpegCodec, default_codec};
+use respectful::codec::{DecodeLimits, JpegCodec, default_codec, validate_jpeg};
 use respectful::frame::Frame;
 use respectful::masking::MarkerPreset;
 use respectful::params::{DetectorParams, Params};
@@ -92,11 +92,24 @@ struct Row {
     label: String,
     megapixels: f64,
     stages: Vec<(&'static str, Stats)>,
+    /// The validation inside `decode`.
+    validate: Stats,
     whole: Stats,
     tracks: f64,
     /// Output boxes per frame by kind, and detections per frame.
     kinds: String,
     jpeg_kb: f64,
+}
+
+impl Row {
+    fn stage(&self, name: &str) -> f64 {
+        self.stages.iter().find(|s| s.0 == name).map_or(f64::NAN, |s| s.1.median)
+    }
+
+    /// The codec's own decode and the encode, medians, ms.
+    fn floor(&self) -> f64 {
+        self.stage("decode") - self.validate.median + self.stage("encode")
+    }
 }
 
 fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -> Row {
@@ -110,6 +123,11 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
 
     let decode = per_item(&jpegs, |j| {
         black_box(codec.decode(j, &limits).expect("decodable"));
+    });
+    // The fail-closed check every decode runs first (issue 10); the codec
+    // floor leaves it out, since a proxy without it would not pay it.
+    let validate = per_item(&jpegs, |j| {
+        black_box(validate_jpeg(j, &limits).expect("valid"));
     });
     let images: Vec<RgbImage> = jpegs.iter().map(|j| codec.decode(j, &limits).expect("decodable").image).collect();
     let encode = per_item(&images, |img| {
@@ -170,6 +188,7 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
             height.div_ceil(factor)
         ),
         megapixels: f64::from(width) * f64::from(height) / 1e6,
+        validate,
         stages: vec![("decode", decode), ("detect", detect), ("track", track), ("paint", paint), ("encode", encode)],
         whole: stats(whole_ms),
         tracks: tracks as f64 / n,
@@ -206,16 +225,28 @@ fn main() {
             .map(|(w, h, n)| bench_scene(&table, w, h, n))
             .collect()
     });
-    println!("figures: median [10th-90th percentile] ms, and the median over the codec floor (decode + encode median)");
+    println!(
+        "figures: median [10th-90th percentile] ms, and the median over the codec floor: the codec's own decode \
+         (our decode minus the JPEG validation it runs first) + encode"
+    );
     for row in &rows {
         println!(
             "\n{}: {:.1} output boxes per frame ({}), served JPEG {:.0} KiB",
             row.label, row.tracks, row.kinds, row.jpeg_kb
         );
-        let get = |name: &str| row.stages.iter().find(|s| s.0 == name).map_or(f64::NAN, |s| s.1.median);
-        let floor = get("decode") + get("encode");
+        let floor = row.floor();
         for (name, s) in &row.stages {
             println!("  {name:<8} {:>7.2} [{:>6.2}-{:>6.2}]  {:>5.2}x floor", s.median, s.p10, s.p90, s.median / floor);
+            if *name == "decode" {
+                let v = row.validate;
+                println!(
+                    "   validate {:>6.2} [{:>6.2}-{:>6.2}]  {:>5.2}x floor  (in decode)",
+                    v.median,
+                    v.p10,
+                    v.p90,
+                    v.median / floor
+                );
+            }
         }
         let sum: f64 = row.stages.iter().map(|s| s.1.median).sum();
         println!("  {:<8} {sum:>7.2}                  {:>5.2}x floor", "sum", sum / floor);
@@ -229,21 +260,21 @@ fn main() {
             w.median / floor,
             1e3 / w.median
         );
-        println!("  codec floor (decode + encode) {floor:.2} ms");
+        println!("  codec floor (codec decode + encode) {floor:.2} ms");
     }
     println!("\nsummary (worker step = the proxy's MaskStep, one core)");
     println!(
-        "  {:<22} {:>9} {:>9} {:>7} {:>12} {:>12}",
-        "scene", "floor ms", "step ms", "ratio", "floor ms/Mpx", "step ms/Mpx"
+        "  {:<50} {:>8} {:>8} {:>6} {:>13} {:>12} {:>12}",
+        "scene", "floor ms", "step ms", "ratio", "w/o validate", "floor ms/Mpx", "step ms/Mpx"
     );
     for row in &rows {
-        let get = |name: &str| row.stages.iter().find(|s| s.0 == name).map_or(f64::NAN, |s| s.1.median);
-        let floor = get("decode") + get("encode");
+        let floor = row.floor();
         let step = row.whole.median;
         println!(
-            "  {:<22} {floor:>9.2} {step:>9.2} {:>6.2}x {:>12.2} {:>12.2}",
+            "  {:<50} {floor:>8.2} {step:>8.2} {:>5.2}x {:>12.2}x {:>12.2} {:>12.2}",
             row.label,
             step / floor,
+            (step - row.validate.median) / floor,
             floor / row.megapixels,
             step / row.megapixels
         );

@@ -19,14 +19,22 @@ const SAMPLE_STEP: usize = 7;
 /// True when the frame has enough color for the marker classifier to work.
 pub fn has_chroma(image: &RgbImage) -> bool {
     let raw = image.as_raw();
-    let mut sampled = 0u32;
-    let mut colored = 0u32;
+    let samples = (raw.len() / 3).div_ceil(SAMPLE_STEP);
+    if samples == 0 {
+        return false;
+    }
+    // The verdict is known as soon as enough colored samples are seen: a
+    // color frame stops after its first few rows.
+    let needed = ((MIN_COLORED_FRACTION * samples as f32).ceil() as usize).max(1);
+    let mut colored = 0usize;
     for px in raw.chunks_exact(3).step_by(SAMPLE_STEP) {
         let (lo, hi) = (px[0].min(px[1]).min(px[2]), px[0].max(px[1]).max(px[2]));
-        sampled += 1;
-        colored += (hi - lo > COLORED_SPREAD) as u32;
+        colored += usize::from(hi - lo > COLORED_SPREAD);
+        if colored >= needed {
+            return true;
+        }
     }
-    sampled > 0 && colored as f32 >= MIN_COLORED_FRACTION * sampled as f32
+    false
 }
 
 #[cfg(test)]

@@ -74,6 +74,10 @@ impl Holds {
         self.boxes.iter()
     }
 
+    pub fn is_empty(&self) -> bool {
+        self.boxes.is_empty()
+    }
+
     /// Drops the boxes held for `hold_s` or longer at clock `now_s`
     /// (so `hold_s = 0` keeps none), and those that a newer live filter
     /// overlaps by an IOM above `release_iom`. `live` yields `(id, box)`.

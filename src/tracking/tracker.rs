@@ -203,7 +203,13 @@ impl Tracker {
         // capped so that +∞ cannot poison it.
         let clock_dt_s = if dt_s.is_nan() || dt_s < 0.0 { DEFAULT_DT_S } else { dt_s.min(MAX_CLOCK_STEP_S) };
         self.clock_s += f64::from(clock_dt_s);
-        self.table.rebuild(eta);
+        // The integral image is read by the filters, by births (detections)
+        // and by bridges between held boxes: a frame with none of them (an
+        // empty scene) skips building it. It is never read stale: nothing
+        // below reads it unless one of these exists.
+        if !self.tracked.is_empty() || !detections.is_empty() || !self.holds.is_empty() {
+            self.table.rebuild(eta);
+        }
         let bounds = Bounds::new(&self.scaled, width, height);
         let motion_dt_s = clamp_dt_s(dt_s);
         let motion = Motion::new(&self.scaled, bounds, motion_dt_s);

@@ -2,9 +2,11 @@
 //! core: JPEG decode, detect (shrink to the working size, blur, classify,
 //! components, paper 8), track (2000 particles per filter, paper 9), paint
 //! the face ellipses, JPEG encode; their sum; the whole worker step
-//! measured as one; and the ratios to the codec floor (decode + encode),
-//! which any proxy that re-encodes pays. Decode and encode are timed alone
-//! (the floor); detect, track and paint are the step's own stage timings.
+//! measured as one; and the ratios to the codec floor, which any proxy
+//! that re-encodes pays: the codec's own decode (our decode minus the JPEG
+//! validation it runs first, timed apart) + the encode. Decode, validation
+//! and encode are timed alone; detect, track and paint are the step's own
+//! stage timings.
 //!
 //! `cargo bench --bench pipeline`. Frames are synthetic scenes (hat
 //! wearers walking in a cluttered lab, sensor noise) through JPEG at camera

@@ -93,6 +93,8 @@ impl Shrinker {
     /// itself when `factor` is 1. Rows run in parallel on the current rayon
     /// pool.
     pub fn shrink<'a>(&'a mut self, src: &'a RgbImage, factor: u32) -> &'a RgbImage {
+        // The u16 block sums hold at most MAX_DOWNSCALE² bytes.
+        let factor = factor.min(MAX_DOWNSCALE);
         if factor <= 1 {
             return src;
         }
@@ -218,6 +220,11 @@ mod tests {
         }
         // Factor 1 is the frame itself, without a copy.
         assert!(std::ptr::eq(shrinker.shrink(&src, 1), &src));
+        // A factor past the cap is the cap (its sums would not fit u16 lanes).
+        let white = RgbImage::from_pixel(40, 40, Rgb([255; 3]));
+        let out = shrinker.shrink(&white, 40).clone();
+        assert_eq!(out.dimensions(), working_size(40, 40, MAX_DOWNSCALE));
+        assert!(out.pixels().all(|p| p.0 == [255; 3]));
     }
 
     #[test]

@@ -13,9 +13,13 @@
 //! # Reproducibility and parallelism
 //!
 //! Particles are processed in fixed chunks of [`CHUNK_PARTICLES`]; every
-//! chunk gets its own ChaCha8 generator seeded from the filter's generator
+//! chunk gets its own generator seeded from the filter's ChaCha8 generator
 //! in chunk order. The result is therefore the same whether rayon runs the
-//! chunks on one thread or many.
+//! chunks on one thread or many. The chunk generators are xoshiro256++
+//! (statistically sound for simulation, and about 6 times cheaper per
+//! draw than ChaCha8, whose refills were a tenth of the tracker's time:
+//! each particle takes 4 to 10 normal draws a frame); nothing here needs a
+//! generator an adversary cannot predict.
 
 use super::integral::IntegralImage;
 use super::observation::score;
@@ -23,6 +27,7 @@ use super::particle::{Bounds, Motion, Particle};
 use crate::geometry::MarkerBox;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use std::f32::consts::TAU;
 
@@ -128,7 +133,7 @@ impl ParticleFilter {
             .zip(self.weights.par_chunks_mut(CHUNK_PARTICLES))
             .zip(self.chunk_seeds.par_iter())
             .for_each(|((parts, weights), &seed)| {
-                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
                 for (p, w) in parts.iter_mut().zip(weights.iter_mut()) {
                     motion.advance(p, &mut rng);
                     let s = score(table, &p.bbox());
@@ -152,10 +157,21 @@ impl ParticleFilter {
     }
 }
 
-/// `score^exponent`, with a fast path for whole exponents (the default is 16).
+/// `score^exponent`, with a fast path for whole exponents (the default is
+/// 16): exponentiation by squaring, inlined (`powi` calls into the
+/// compiler's runtime, a loop per particle).
+#[inline]
 fn sharpen(score: f32, exponent: f32) -> f32 {
     if exponent.fract() == 0.0 && (1.0..=32.0).contains(&exponent) {
-        score.powi(exponent as i32)
+        let (mut base, mut n, mut out) = (score, exponent as u32, 1.0f32);
+        while n > 0 {
+            if n & 1 == 1 {
+                out *= base;
+            }
+            base *= base;
+            n >>= 1;
+        }
+        out
     } else {
         score.powf(exponent)
     }
@@ -270,6 +286,20 @@ mod tests {
             let (mean, worst, min_score) = track_errors(16.0, seed);
             assert!(mean < 1.5 && worst < 4.0 && min_score > 0.8, "seed {seed}: {mean} {worst} {min_score}");
         }
+    }
+
+    #[test]
+    fn sharpen_is_the_power_of_the_score() {
+        for e in 1..=32 {
+            for s in [0.0f32, 0.3, 0.77, 0.95, 1.0] {
+                let (got, want) = (sharpen(s, e as f32), f64::from(s).powi(e));
+                // Each squaring doubles the relative rounding error: about 2e-6 at 32.
+                assert!((f64::from(got) - want).abs() <= 4e-6 * want.max(1e-30), "{s}^{e}: {got} vs {want}");
+            }
+        }
+        // Fractional and out-of-range exponents take powf.
+        assert!((sharpen(0.5, 2.5) - 0.5f32.powf(2.5)).abs() < 1e-7);
+        assert!((sharpen(0.9, 40.0) - 0.9f32.powf(40.0)).abs() < 1e-7);
     }
 
     /// Why `weight_exponent` exists: with the paper's flat weights the

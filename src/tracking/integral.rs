@@ -1,17 +1,19 @@
 //! Summed-area table of the η map, so the observation model (paper 9.2.3,
 //! eqs. 16-17) costs O(1) per particle whatever the box size.
 //!
-//! # Sums and overflow
+//! # Entry type: the narrowest exact one
 //!
-//! Entries are whole numbers stored as `f64`. The largest entry is the sum
-//! of the whole map, at most `8192 * 8192 * 255 ≈ 1.7e10` at the codec's
-//! maximum frame size ([`crate::codec::MAX_WIDTH_PX`] x
-//! [`crate::codec::MAX_HEIGHT_PX`]), far below `2^53 ≈ 9.0e15`, up to which
-//! `f64` holds every integer exactly: every sum and difference of entries is
-//! exact, as with `u64`, and the lookups need no integer-to-float
-//! conversion (a measurable share of the per-particle cost). Each row is
-//! accumulated in `u64` first. `u32` would not do: it overflows past
-//! `2^32 / 255 ≈ 16.8` million pixels (about 4104x4104).
+//! Entries are whole numbers. The largest is the sum of the whole map, at
+//! most `width · height · 255`. Up to [`MAX_U32_PX`] pixels (16.8 million,
+//! e.g. 4096x4096, so every frame the tracker sees at the working
+//! resolution) that fits in `u32`, and the table is stored in `u32`: half
+//! the bytes of `f64`, so the table of a 640x480 frame (1.2 MB) and of the
+//! usual 320x240 working size (0.3 MB) stay in the core's cache while 2000
+//! particles read it at random (the per-particle observation is dominated
+//! by those loads). Larger frames, up to the codec's maximum of
+//! 8192x8192 (≈ 1.7e10), use `u64`. Each row is accumulated in `u64`
+//! either way. The lookups convert entries to `f64`, which holds every
+//! integer below `2^53` exactly, so every sum and difference is exact.
 //!
 //! # Real-valued boxes
 //!
@@ -24,6 +26,55 @@
 
 use crate::vision::EtaMap;
 
+/// The most pixels whose table fits in `u32`: `255 · px < 2^32`.
+pub const MAX_U32_PX: u64 = (u32::MAX / 255) as u64;
+
+/// Table entries, in the narrowest type that holds the frame's total.
+#[derive(Debug, Clone)]
+enum Sums {
+    Narrow(Vec<u32>),
+    Wide(Vec<u64>),
+}
+
+impl Default for Sums {
+    fn default() -> Self {
+        Sums::Narrow(Vec::new())
+    }
+}
+
+/// An entry type of the table: a whole number, exact as `f64`.
+trait Entry: Copy + Default {
+    fn from_u64(v: u64) -> Self;
+    fn to_f64(self) -> f64;
+    fn to_u64(self) -> u64;
+}
+
+impl Entry for u32 {
+    fn from_u64(v: u64) -> Self {
+        // Only tables of at most MAX_U32_PX pixels are Narrow: v < 2^32.
+        v as u32
+    }
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+    fn to_u64(self) -> u64 {
+        u64::from(self)
+    }
+}
+
+impl Entry for u64 {
+    fn from_u64(v: u64) -> Self {
+        v
+    }
+    fn to_f64(self) -> f64 {
+        // Below 2^53 (see the module docs): exact.
+        self as f64
+    }
+    fn to_u64(self) -> u64 {
+        self
+    }
+}
+
 /// Summed-area table of an [`EtaMap`], in quantized units (η · 255).
 #[derive(Debug, Clone, Default)]
 pub struct IntegralImage {
@@ -31,7 +82,7 @@ pub struct IntegralImage {
     height: u32,
     /// `(width + 1) * (height + 1)` entries; entry `(u, v)` is the sum of the
     /// pixels in columns `0..u` and rows `0..v` (a whole number, exact).
-    sums: Vec<f64>,
+    sums: Sums,
 }
 
 impl IntegralImage {
@@ -50,26 +101,25 @@ impl IntegralImage {
     /// Recomputes the table for `eta`, reusing the buffer (no allocation
     /// while the frame size stays the same).
     pub fn rebuild(&mut self, eta: &EtaMap) {
-        let (w, h) = (eta.width() as usize, eta.height() as usize);
-        let stride = w + 1;
         self.width = eta.width();
         self.height = eta.height();
-        self.sums.clear();
-        self.sums.resize(stride * (h + 1), 0.0);
-        if w == 0 {
-            return;
-        }
-        for (v, row) in eta.as_raw().chunks_exact(w).enumerate() {
-            let (done, rest) = self.sums.split_at_mut((v + 1) * stride);
-            let above = &done[v * stride..];
-            let current = &mut rest[..stride];
-            let mut running = 0u64;
-            current[0] = 0.0;
-            for ((out, &up), &q) in current[1..].iter_mut().zip(&above[1..]).zip(row) {
-                running += u64::from(q);
-                *out = up + running as f64;
+        let px = u64::from(eta.width()) * u64::from(eta.height());
+        if px <= MAX_U32_PX {
+            if !matches!(self.sums, Sums::Narrow(_)) {
+                self.sums = Sums::Narrow(Vec::new());
             }
+        } else if !matches!(self.sums, Sums::Wide(_)) {
+            self.sums = Sums::Wide(Vec::new());
         }
+        match &mut self.sums {
+            Sums::Narrow(sums) => fill(sums, eta),
+            Sums::Wide(sums) => fill(sums, eta),
+        }
+    }
+
+    /// True when the entries are stored in `u32` (for tests and benchmarks).
+    pub fn is_narrow(&self) -> bool {
+        matches!(self.sums, Sums::Narrow(_))
     }
 
     pub fn width(&self) -> u32 {
@@ -77,11 +127,6 @@ impl IntegralImage {
     }
     pub fn height(&self) -> u32 {
         self.height
-    }
-
-    /// Table entry at the grid corner `(u, v)`, `u <= width`, `v <= height`.
-    fn at(&self, u: usize, v: usize) -> f64 {
-        self.sums[v * (self.width as usize + 1) + u]
     }
 
     /// Sum of the quantized values of the pixels in columns `x0..x1` and rows
@@ -92,32 +137,88 @@ impl IntegralImage {
         if x0 >= x1 || y0 >= y1 {
             return 0;
         }
-        (self.at(x1, y1) + self.at(x0, y0) - self.at(x0, y1) - self.at(x1, y0)) as u64
+        let stride = self.width as usize + 1;
+        match &self.sums {
+            Sums::Narrow(s) => rect(s, stride, x0, y0, x1, y1),
+            Sums::Wide(s) => rect(s, stride, x0, y0, x1, y1),
+        }
     }
 
     /// Integral of the quantized values over the real box
     /// `[left, right] x [top, bottom]`, counting area outside the frame as 0.
     /// Exact up to `f64` rounding (see the module docs). 0 for an empty or
     /// non-finite box.
+    #[inline]
     pub fn box_sum(&self, left: f32, top: f32, right: f32, bottom: f32) -> f64 {
         if self.width == 0 || self.height == 0 || !(left < right && top < bottom) {
             return 0.0;
         }
-        let cx0 = Cell::new(left, self.width);
-        let cx1 = Cell::new(right, self.width);
-        let cy0 = Cell::new(top, self.height);
-        let cy1 = Cell::new(bottom, self.height);
-        self.interpolate(cx1, cy1) + self.interpolate(cx0, cy0)
-            - self.interpolate(cx0, cy1)
-            - self.interpolate(cx1, cy0)
+        let corners = Corners {
+            x0: Cell::new(left, self.width),
+            x1: Cell::new(right, self.width),
+            y0: Cell::new(top, self.height),
+            y1: Cell::new(bottom, self.height),
+            stride: self.width as usize + 1,
+        };
+        match &self.sums {
+            Sums::Narrow(s) => corners.integral(s),
+            Sums::Wide(s) => corners.integral(s),
+        }
+    }
+}
+
+/// Fills `sums` with the table of `eta`, reusing its allocation.
+fn fill<T: Entry>(sums: &mut Vec<T>, eta: &EtaMap) {
+    let (w, h) = (eta.width() as usize, eta.height() as usize);
+    let stride = w + 1;
+    sums.clear();
+    // Row 0 and column 0 are the zero border; every other entry is written below.
+    sums.resize(stride * (h + 1), T::default());
+    if w == 0 {
+        return;
+    }
+    for (v, row) in eta.as_raw().chunks_exact(w).enumerate() {
+        let (done, rest) = sums.split_at_mut((v + 1) * stride);
+        let above = &done[v * stride..];
+        let current = &mut rest[..stride];
+        let mut running = 0u64;
+        for ((out, &up), &q) in current[1..].iter_mut().zip(&above[1..]).zip(row) {
+            running += u64::from(q);
+            *out = T::from_u64(up.to_u64() + running);
+        }
+    }
+}
+
+/// Whole-pixel rectangle sum; the corners are inside the table.
+fn rect<T: Entry>(s: &[T], stride: usize, x0: usize, y0: usize, x1: usize, y1: usize) -> u64 {
+    let at = |u: usize, v: usize| s[v * stride + u].to_u64();
+    at(x1, y1) + at(x0, y0) - at(x0, y1) - at(x1, y0)
+}
+
+/// The four edges of a real box, as grid cells.
+struct Corners {
+    x0: Cell,
+    x1: Cell,
+    y0: Cell,
+    y1: Cell,
+    stride: usize,
+}
+
+impl Corners {
+    #[inline(always)]
+    fn integral<T: Entry>(&self, s: &[T]) -> f64 {
+        self.at(s, self.x1, self.y1) + self.at(s, self.x0, self.y0)
+            - self.at(s, self.x0, self.y1)
+            - self.at(s, self.x1, self.y0)
     }
 
     /// The table at a real point, bilinear between the four grid corners.
-    fn interpolate(&self, cx: Cell, cy: Cell) -> f64 {
-        let stride = self.width as usize + 1;
-        let above = &self.sums[cy.index * stride..][..2 * stride];
-        let (s00, s10) = (above[cx.index], above[cx.index + 1]);
-        let (s01, s11) = (above[stride + cx.index], above[stride + cx.index + 1]);
+    #[inline(always)]
+    fn at<T: Entry>(&self, s: &[T], cx: Cell, cy: Cell) -> f64 {
+        let stride = self.stride;
+        let above = &s[cy.index * stride..][..2 * stride];
+        let (s00, s10) = (above[cx.index].to_f64(), above[cx.index + 1].to_f64());
+        let (s01, s11) = (above[stride + cx.index].to_f64(), above[stride + cx.index + 1].to_f64());
         let top = s00 + cx.frac * (s10 - s00);
         let bottom = s01 + cx.frac * (s11 - s01);
         top + cy.frac * (bottom - top)
@@ -134,14 +235,19 @@ struct Cell {
 }
 
 impl Cell {
-    /// Clamps `coord` to `[0, n]` (zero padding outside the frame); `n > 0`.
+    /// Clamps `coord` to `[0, n]` (zero padding outside the frame); `n > 0`
+    /// and below 2^24, so `n` and every clamped coordinate are exact in `f32`
+    /// (frames are at most 8192 px a side). The split stays in `f32` and
+    /// `u32`: a cast of `f64` to `usize` costs a dozen instructions without
+    /// AVX-512, and eight of them per particle were a third of the
+    /// observation's time.
+    #[inline(always)]
     fn new(coord: f32, n: u32) -> Self {
-        let c = f64::from(coord).clamp(0.0, f64::from(n));
-        // NaN fails every comparison: map it to 0 so the index stays valid.
-        let c = if c.is_nan() { 0.0 } else { c };
+        // NaN fails the comparison and becomes 0, as does anything left of the frame.
+        let c = if coord >= 0.0 { coord.min(n as f32) } else { 0.0 };
         // c >= 0, so truncation is floor (and cheaper than a floor call).
-        let index = (c as usize).min(n as usize - 1);
-        Self { index, frac: c - index as f64 }
+        let index = (c as u32).min(n - 1);
+        Self { index: index as usize, frac: f64::from(c) - f64::from(index) }
     }
 }
 
@@ -215,5 +321,42 @@ mod tests {
         let total = 8192u64 * 8192 * 255;
         assert!(total < (1u64 << 53));
         assert_eq!(total as f64 as u64, total);
+        assert!(MAX_U32_PX * 255 <= u64::from(u32::MAX));
+        assert!((MAX_U32_PX + 1) * 255 > u64::from(u32::MAX));
+    }
+
+    /// A map just past the u32 limit is stored wide and answers like a
+    /// narrow one on the same pixels; a full 255 map at the limit does not
+    /// wrap.
+    #[test]
+    fn the_entry_type_follows_the_frame_size_and_both_are_exact() {
+        // 4104 x 4092 = 16 793 568 px <= MAX_U32_PX (16 843 009).
+        let at_limit = IntegralImage::from_eta(&EtaMap::filled(4104, 4092, 255));
+        assert!(at_limit.is_narrow());
+        assert_eq!(at_limit.rect_sum(0, 0, 4104, 4092), 4104 * 4092 * 255);
+        assert!((at_limit.box_sum(-1.0, -1.0, 5000.0, 5000.0) - (4104.0 * 4092.0 * 255.0)).abs() < 1e-3);
+        // 4200 x 4020 = 16 884 000 px > MAX_U32_PX.
+        let past = IntegralImage::from_eta(&EtaMap::filled(4200, 4020, 255));
+        assert!(!past.is_narrow());
+        assert_eq!(past.rect_sum(0, 0, 4200, 4020), 4200 * 4020 * 255);
+        let half = past.box_sum(0.5, 0.0, 4200.0, 4020.0);
+        assert!((half - (4199.5 * 4020.0 * 255.0)).abs() < 1e-3);
+        // The same small map read narrow and wide gives the same sums.
+        let eta = pseudo_random_map(40, 30);
+        let narrow = IntegralImage::from_eta(&eta);
+        let mut wide = IntegralImage { sums: Sums::Wide(Vec::new()), ..IntegralImage::new() };
+        wide.width = eta.width();
+        wide.height = eta.height();
+        if let Sums::Wide(s) = &mut wide.sums {
+            fill(s, &eta);
+        }
+        for b in [(0.0, 0.0, 40.0, 30.0), (3.25, 4.5, 17.75, 29.0), (-3.0, 10.0, 12.5, 11.5)] {
+            assert_eq!(narrow.box_sum(b.0, b.1, b.2, b.3), wide.box_sum(b.0, b.1, b.2, b.3), "{b:?}");
+        }
+        // Back to narrow when the frame shrinks again.
+        let mut table = past;
+        table.rebuild(&eta);
+        assert!(table.is_narrow());
+        assert_eq!(table.rect_sum(0, 0, 40, 30), narrow.rect_sum(0, 0, 40, 30));
     }
 }

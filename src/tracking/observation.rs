@@ -34,6 +34,7 @@ pub struct Observation {
 
 /// Scores box `b` against the η map behind `table` (eqs. 14-18). O(1).
 /// Degenerate boxes (zero, negative or non-finite sizes) score 0.
+#[inline]
 pub fn observe(table: &IntegralImage, b: &MarkerBox) -> Observation {
     const NONE: Observation = Observation { p1: 0.0, p2: 0.0, score: 0.0 };
     let area = f64::from(b.w) * f64::from(b.h);
@@ -46,13 +47,15 @@ pub fn observe(table: &IntegralImage, b: &MarkerBox) -> Observation {
     let outer = table.box_sum(b.x - ring_w, b.y - ring_h, b.x + ring_w, b.y + ring_h) * ETA_SCALE;
     let ring = (outer - inner).max(0.0);
     // The ring's area is (√2)²·area - area = area.
-    let p1 = (inner / area).clamp(0.0, 1.0);
-    let p2 = ((inner + (area - ring)) / (2.0 * area)).clamp(0.0, 1.0);
+    let per_area = 1.0 / area;
+    let p1 = (inner * per_area).clamp(0.0, 1.0);
+    let p2 = ((inner + (area - ring)) * (0.5 * per_area)).clamp(0.0, 1.0);
     let score = (1.0 - p1) * p1 + p1 * p2;
     Observation { p1: p1 as f32, p2: p2 as f32, score: score as f32 }
 }
 
 /// Just the score of [`observe`].
+#[inline]
 pub fn score(table: &IntegralImage, b: &MarkerBox) -> f32 {
     observe(table, b).score
 }

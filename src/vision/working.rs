@@ -122,30 +122,29 @@ fn shrink_into(src: &RgbImage, s: usize, dst: &mut RgbImage) {
     let span = whole * s * 3;
     let dst_raw: &mut [u8] = dst.as_mut();
     dst_raw.par_chunks_mut(out_stride).enumerate().for_each_init(
-        || (vec![0u16; src_stride], vec![0u16; span]),
-        |(columns, blocks), (oy, out)| {
+        || vec![0u16; src_stride],
+        |columns, (oy, out)| {
             let rows = oy * s..((oy + 1) * s).min(height);
             let row_count = rows.len();
-            // The block's rows, summed per column and channel. A block sum is
-            // at most 255 * 16 * 16 < 2^16 (s <= MAX_DOWNSCALE), so u16
-            // lanes hold it: twice the lanes of u32.
-            columns.fill(0);
-            for y in rows {
-                let row = &src_raw[y * src_stride..(y + 1) * src_stride];
-                columns.iter_mut().zip(row).for_each(|(c, &v)| *c += u16::from(v));
+            // The block's rows, summed per column and channel (vectorized).
+            // A block sum is at most 255 * 16 * 16 < 2^16 (s <= MAX_DOWNSCALE),
+            // so u16 lanes hold it: twice the lanes of u32.
+            let (first, more) = (rows.start, rows.start + 1..rows.end);
+            let row = |y: usize| &src_raw[y * src_stride..(y + 1) * src_stride];
+            columns.iter_mut().zip(row(first)).for_each(|(c, &v)| *c = u16::from(v));
+            for y in more {
+                columns.iter_mut().zip(row(y)).for_each(|(c, &v)| *c += u16::from(v));
             }
-            // `blocks[i]`: the sum of `s` pixels from column-channel `i` on,
-            // by contiguous shifted adds (vectorized); one entry in `3 s` is read.
-            blocks.copy_from_slice(&columns[..span]);
-            for k in 1..s {
-                let shifted = &columns[3 * k..span];
-                blocks[..span - 3 * k].iter_mut().zip(shifted).for_each(|(b, &c)| *b += c);
-            }
+            // Then each block's `s` columns, per channel, in fixed-size
+            // chunks the compiler unrolls (s = 2, 3 and 4, the common
+            // factors, get their own copies).
             let recip = reciprocal_q16(row_count * s);
-            for (px, block) in out[..3 * whole].chunks_exact_mut(3).zip(blocks.chunks_exact(3 * s)) {
-                for (o, &sum) in px.iter_mut().zip(block) {
-                    *o = mean_byte(u32::from(sum), recip);
-                }
+            let whole_out = &mut out[..3 * whole];
+            match s {
+                2 => sum_blocks::<2>(&columns[..span], whole_out, recip),
+                3 => sum_blocks::<3>(&columns[..span], whole_out, recip),
+                4 => sum_blocks::<4>(&columns[..span], whole_out, recip),
+                _ => sum_blocks_dyn(&columns[..span], s, whole_out, recip),
             }
             if whole < out_width {
                 let rest = &columns[span..];
@@ -156,6 +155,36 @@ fn shrink_into(src: &RgbImage, s: usize, dst: &mut RgbImage) {
             }
         },
     );
+}
+
+/// Means of the `S`-pixel blocks of a row of column sums (`3 S` values per block).
+fn sum_blocks<const S: usize>(columns: &[u16], out: &mut [u8], recip: u32) {
+    for (px, block) in out.chunks_exact_mut(3).zip(columns.chunks_exact(3 * S)) {
+        let mut acc = [0u32; 3];
+        for k in 0..S {
+            for c in 0..3 {
+                acc[c] += u32::from(block[3 * k + c]);
+            }
+        }
+        for c in 0..3 {
+            px[c] = mean_byte(acc[c], recip);
+        }
+    }
+}
+
+/// [`sum_blocks`] for any factor.
+fn sum_blocks_dyn(columns: &[u16], s: usize, out: &mut [u8], recip: u32) {
+    for (px, block) in out.chunks_exact_mut(3).zip(columns.chunks_exact(3 * s)) {
+        let mut acc = [0u32; 3];
+        for p in block.chunks_exact(3) {
+            for c in 0..3 {
+                acc[c] += u32::from(p[c]);
+            }
+        }
+        for c in 0..3 {
+            px[c] = mean_byte(acc[c], recip);
+        }
+    }
 }
 
 /// `round(2¹⁶ / n)` for a block of `n` pixels.

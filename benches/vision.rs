@@ -12,6 +12,7 @@ use respectful::params::DetectorParams;
 use respectful::vision::components::ComponentFinder;
 use respectful::vision::samples::{Label, Sample};
 use respectful::vision::table::classify_exact_into;
+use respectful::vision::working::Shrinker;
 use respectful::vision::{Detector, EtaTable, GaussianBlur, TrainOptions, train};
 use std::hint::black_box;
 use std::sync::Arc;
@@ -152,6 +153,23 @@ fn main() {
     measure("detect (all of phase B)", 61, &mut || {
         black_box(detector.detect(black_box(&img)));
     });
+    // The production path: the frame shrunk to the working size first
+    // (factor 2 at 640x480, see `vision::working`), then the same stages.
+    let factor = 2;
+    let mut shrinker = Shrinker::new();
+    let small = shrinker.shrink(&img, factor).clone();
+    let (sw, sh) = small.dimensions();
+    let mut small_blur = GaussianBlur::new(sigma / factor as f32);
+    let mut small_blurred = RgbImage::new(sw, sh);
+    small_blur.apply(&small, &mut small_blurred);
+    let mut small_eta = vec![0u8; (sw * sh) as usize];
+    table.classify_into(&small_blurred, &mut small_eta);
+    measure("working: shrink by 2", 61, &mut || {
+        black_box(shrinker.shrink(black_box(&img), factor));
+    });
+    measure("working: blur", 61, &mut || small_blur.apply(black_box(&small), &mut small_blurred));
+    measure("working: classify", 61, &mut || table.classify_into(black_box(&small_blurred), &mut small_eta));
+    measure("working: components", 61, &mut || finder.find(black_box(&small_eta), sw, table.threshold_q(), &mut comps));
     measure("classify exact model", 5, &mut || classify_exact_into(&model, tau, black_box(&blurred), &mut eta));
     measure("JPEG decode (codec floor)", 61, &mut || {
         black_box(decode_jpeg(black_box(&jpeg), &limits).expect("decodable"));

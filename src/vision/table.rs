@@ -13,6 +13,18 @@
 //! So thresholding the table gives exactly the marker pixels the exact
 //! model gives; only the η values the tracker reads are rounded (by at most
 //! one level beyond the rounding to a byte, at the threshold).
+//!
+//! **Laid out in Z-order.** The entry of a color sits at the Morton code of
+//! its (r, g, b): the bits of the three channels interleaved, so every
+//! aligned 4x4x4 cube of colors shares one 64-byte cache line and every
+//! 16x16x16 cube one 4 KiB page. Neighbouring pixels of a blurred frame
+//! differ by a level or two in each channel, so their lookups mostly hit
+//! the line of the pixel before. In the row-major layout (`r << 16 | g << 8
+//! | b`) a line held 64 values of blue alone and a step of one in red or
+//! green was a new line 256 B or 64 KiB away: a frame's lookups spread over
+//! much more of the 16 MiB than its colors need, and two mask threads
+//! classifying at once evicted each other from the shared L3 cache. The
+//! entries are the same; only where they are stored changed.
 
 use super::adaboost::Model;
 use image::RgbImage;
@@ -75,8 +87,32 @@ impl std::fmt::Debug for EtaTable {
     }
 }
 
+/// `SPREAD[x]`: the 8 bits of `x` moved to bits 0, 3, 6, ..., 21.
+static SPREAD: [u32; 256] = {
+    let mut t = [0u32; 256];
+    let mut x = 0;
+    while x < 256 {
+        let mut bit = 0;
+        while bit < 8 {
+            t[x] |= ((x as u32 >> bit) & 1) << (3 * bit);
+            bit += 1;
+        }
+        x += 1;
+    }
+    t
+};
+
+/// The table index of a color: its Morton code (see the module docs), red
+/// in the highest bit of every triple.
+#[inline(always)]
 fn index(r: u8, g: u8, b: u8) -> usize {
-    (r as usize) << 16 | (g as usize) << 8 | b as usize
+    (SPREAD[r as usize] << 2 | SPREAD[g as usize] << 1 | SPREAD[b as usize]) as usize
+}
+
+/// The color at table index `i`, the inverse of [`index`].
+fn color_at(i: usize) -> [u8; 3] {
+    let compact = |v: usize| (0..8).fold(0u8, |acc, bit| acc | (((v >> (3 * bit)) & 1) as u8) << bit);
+    [compact(i >> 2), compact(i >> 1), compact(i)]
 }
 
 impl EtaTable {
@@ -89,10 +125,10 @@ impl EtaTable {
         let tq = threshold_q(eta_threshold);
         let mut q: Box<[u8; TABLE_LEN]> =
             vec![0u8; TABLE_LEN].into_boxed_slice().try_into().expect("the vector has TABLE_LEN bytes");
-        q.par_chunks_mut(1 << 16).enumerate().for_each(|(r, plane)| {
-            for (gb, entry) in plane.iter_mut().enumerate() {
-                let rgb = [r as u8, (gb >> 8) as u8, gb as u8];
-                *entry = table_entry(model.eta(rgb), eta_threshold, tq);
+        const CHUNK: usize = 1 << 16;
+        q.par_chunks_mut(CHUNK).enumerate().for_each(|(c, chunk)| {
+            for (k, entry) in chunk.iter_mut().enumerate() {
+                *entry = table_entry(model.eta(color_at(c * CHUNK + k)), eta_threshold, tq);
             }
         });
         Ok(Self { model, eta_threshold, threshold_q: tq, q, build_time: started.elapsed() })
@@ -209,6 +245,28 @@ mod tests {
         assert_eq!(via_table, exact);
         assert!(table.build_time() > Duration::ZERO);
         assert_eq!(table.size_bytes(), 16 << 20);
+    }
+
+    #[test]
+    fn the_z_order_index_is_a_bijection_with_neighbours_on_one_line() {
+        let mut seen = vec![false; TABLE_LEN];
+        for r in 0..=255u8 {
+            for g in 0..=255u8 {
+                for b in 0..=255u8 {
+                    let i = index(r, g, b);
+                    assert!(!seen[i], "{r} {g} {b}");
+                    seen[i] = true;
+                    if (r & 7, g & 7, b) == (3, 5, 7) {
+                        assert_eq!(color_at(i), [r, g, b]);
+                    }
+                }
+            }
+        }
+        assert_eq!(index(255, 255, 255), TABLE_LEN - 1);
+        // An aligned 4x4x4 cube of colors is one 64-byte line.
+        let lines: std::collections::HashSet<usize> =
+            (0..64).map(|k| index(100 + (k >> 4) as u8, 40 + ((k >> 2) & 3) as u8, 8 + (k & 3) as u8) / 64).collect();
+        assert_eq!(lines.len(), 1);
     }
 
     #[test]

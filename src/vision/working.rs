@@ -126,11 +126,23 @@ fn shrink_into(src: &RgbImage, s: usize, dst: &mut RgbImage) {
         |columns, (oy, out)| {
             let rows = oy * s..((oy + 1) * s).min(height);
             let row_count = rows.len();
+            let row = |y: usize| &src_raw[y * src_stride..(y + 1) * src_stride];
+            if s == 2 && row_count == 2 {
+                // The common case (640x480), in one pass over both rows.
+                halve_rows(row(rows.start), row(rows.start + 1), &mut out[..3 * whole]);
+                if whole < out_width {
+                    let (a, b) = (row(rows.start), row(rows.start + 1));
+                    for c in 0..3 {
+                        let last = 3 * (width - 1) + c;
+                        out[3 * whole + c] = ((u32::from(a[last]) + u32::from(b[last]) + 1) >> 1) as u8;
+                    }
+                }
+                return;
+            }
             // The block's rows, summed per column and channel (vectorized).
             // A block sum is at most 255 * 16 * 16 < 2^16 (s <= MAX_DOWNSCALE),
             // so u16 lanes hold it: twice the lanes of u32.
             let (first, more) = (rows.start, rows.start + 1..rows.end);
-            let row = |y: usize| &src_raw[y * src_stride..(y + 1) * src_stride];
             columns.iter_mut().zip(row(first)).for_each(|(c, &v)| *c = u16::from(v));
             for y in more {
                 columns.iter_mut().zip(row(y)).for_each(|(c, &v)| *c += u16::from(v));
@@ -155,6 +167,17 @@ fn shrink_into(src: &RgbImage, s: usize, dst: &mut RgbImage) {
             }
         },
     );
+}
+
+/// The 2x2 block means of rows `a` and `b` (exact rounded means: the
+/// block has 4 pixels).
+fn halve_rows(a: &[u8], b: &[u8], out: &mut [u8]) {
+    for ((px, a), b) in out.chunks_exact_mut(3).zip(a.chunks_exact(6)).zip(b.chunks_exact(6)) {
+        for c in 0..3 {
+            let sum = u16::from(a[c]) + u16::from(a[c + 3]) + u16::from(b[c]) + u16::from(b[c + 3]);
+            px[c] = ((sum + 2) >> 2) as u8;
+        }
+    }
 }
 
 /// Means of the `S`-pixel blocks of a row of column sums (`3 S` values per block).
@@ -244,6 +267,27 @@ mod tests {
                 for c in 0..3 {
                     let (got, want) = (out.get_pixel(ox as u32, oy as u32).0[c], mean(xs, ys, c));
                     assert!(got.abs_diff(want) <= 1, "({ox}, {oy}) channel {c}: {got} vs {want}");
+                }
+            }
+        }
+        // Every factor's own path (2 in one pass, 3 and 4 unrolled, the
+        // rest general), on a frame with partial blocks at both edges.
+        let noisy = RgbImage::from_fn(37, 23, |x, y| {
+            let h = (x * 7919 + y * 104_729) ^ (x * y * 31);
+            Rgb([(h % 256) as u8, ((h / 7) % 256) as u8, ((h / 131) % 256) as u8])
+        });
+        let noisy = &noisy;
+        for s in [2u32, 3, 4, 5, 7, 16] {
+            let out = Shrinker::new().shrink(noisy, s).clone();
+            assert_eq!(out.dimensions(), working_size(37, 23, s));
+            for (ox, oy, p) in out.enumerate_pixels() {
+                let xs: Vec<u32> = (ox * s..((ox + 1) * s).min(37)).collect();
+                let ys: Vec<u32> = (oy * s..((oy + 1) * s).min(23)).collect();
+                for c in 0..3 {
+                    let v: Vec<u32> =
+                        ys.iter().flat_map(|&y| xs.iter().map(move |&x| noisy.get_pixel(x, y).0[c] as u32)).collect();
+                    let want = (v.iter().sum::<u32>() as f64 / v.len() as f64).round() as u8;
+                    assert!(p.0[c].abs_diff(want) <= 1, "s {s} ({ox}, {oy}) channel {c}: {} vs {want}", p.0[c]);
                 }
             }
         }

@@ -16,8 +16,8 @@
 //! chunk gets its own generator seeded from the filter's ChaCha8 generator
 //! in chunk order. The result is therefore the same whether rayon runs the
 //! chunks on one thread or many. The chunk generators are xoshiro256++
-//! (statistically sound for simulation, and about 6 times cheaper per
-//! draw than ChaCha8, whose refills were a tenth of the tracker's time:
+//! (statistically sound for simulation, and cheaper per draw than ChaCha8,
+//! whose block refills were a tenth of the tracker benchmark's profile:
 //! each particle takes 4 to 10 normal draws a frame); nothing here needs a
 //! generator an adversary cannot predict.
 

@@ -47,9 +47,8 @@ pub fn observe(table: &IntegralImage, b: &MarkerBox) -> Observation {
     let outer = table.box_sum(b.x - ring_w, b.y - ring_h, b.x + ring_w, b.y + ring_h) * ETA_SCALE;
     let ring = (outer - inner).max(0.0);
     // The ring's area is (√2)²·area - area = area.
-    let per_area = 1.0 / area;
-    let p1 = (inner * per_area).clamp(0.0, 1.0);
-    let p2 = ((inner + (area - ring)) * (0.5 * per_area)).clamp(0.0, 1.0);
+    let p1 = (inner / area).clamp(0.0, 1.0);
+    let p2 = ((inner + (area - ring)) / (2.0 * area)).clamp(0.0, 1.0);
     let score = (1.0 - p1) * p1 + p1 * p2;
     Observation { p1: p1 as f32, p2: p2 as f32, score: score as f32 }
 }

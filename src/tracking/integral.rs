@@ -117,8 +117,9 @@ impl IntegralImage {
         }
     }
 
-    /// True when the entries are stored in `u32` (for tests and benchmarks).
-    pub fn is_narrow(&self) -> bool {
+    /// True when the entries are stored in `u32`.
+    #[cfg(test)]
+    fn is_narrow(&self) -> bool {
         matches!(self.sums, Sums::Narrow(_))
     }
 

@@ -267,6 +267,30 @@ mod tests {
         assert_eq!(find_metadata_segment(&com), Some((0xFE, 2)));
     }
 
+    /// Every encoder's 4:2:0 chroma sample is the mean of its 2x2 block,
+    /// not one of its pixels: columns alternating red and blue come back
+    /// magenta, not red. (jpeg-encoder's default keeps the top-left pixel,
+    /// which aliases colored edges.)
+    #[test]
+    fn encoders_average_chroma_over_each_block() {
+        let (red, blue) = (image::Rgb([230, 20, 20]), image::Rgb([20, 20, 230]));
+        let img = RgbImage::from_fn(32, 32, |x, _| if x % 2 == 0 { red } else { blue });
+        let encoders: Vec<&dyn JpegCodec> = vec![
+            &ZuneCodec,
+            #[cfg(feature = "turbojpeg")]
+            &TurboCodec,
+        ];
+        for codec in encoders {
+            let jpeg = codec.encode(&img, 95).unwrap();
+            let back = ZuneCodec.decode(&jpeg, &DecodeLimits::default()).unwrap().image;
+            // Away from the frame's edges, every pixel's chroma is the mix.
+            for (x, y, p) in back.enumerate_pixels().filter(|(x, y, _)| (4..28).contains(x) && (4..28).contains(y)) {
+                let red_minus_blue = i32::from(p[0]) - i32::from(p[2]);
+                assert!(red_minus_blue.abs() < 100, "{}: ({x}, {y}) is {p:?}, not the block mean", codec.name());
+            }
+        }
+    }
+
     /// What cameras send: chroma subsampling other than 4:2:0, restart
     /// markers, progressive scans, and (from the MJPEG convention) no
     /// Huffman tables. Every backend decodes each to the source picture.

@@ -74,6 +74,13 @@ impl JpegCodec for ZuneCodec {
         let mut out = Vec::with_capacity(usize::from(w16) * usize::from(h16) / 8);
         let mut encoder = jpeg_encoder::Encoder::new(&mut out, quality.clamp(1, 100));
         encoder.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_2_0);
+        // Each chroma sample is the mean of its 2x2 block, as libjpeg's
+        // `h2v2_downsample` (and so the `turbojpeg` build) computes it.
+        // jpeg-encoder's default keeps the top-left pixel instead, which
+        // aliases colored edges in what viewers see and, as the simulated
+        // camera's encoder, gave the suite markers with unnaturally crisp
+        // chroma edges (docs/benchmarks.md, "The camera's encoder").
+        encoder.set_chroma_subsampling_method(jpeg_encoder::ChromaSubsamplingMethod::Average);
         encoder
             .encode(image.as_raw(), w16, h16, jpeg_encoder::ColorType::Rgb)
             .map_err(|e| CodecError::Encode(e.to_string()))?;

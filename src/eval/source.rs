@@ -6,7 +6,7 @@ use super::metrics::FaceTruthMap;
 use crate::codec::{DecodeLimits, Decoded, ImageFileError, decode_image, default_codec};
 use crate::masking::{FaceMapping, MarkerPreset};
 use crate::pipeline::step::decode_frame;
-use crate::sim::{FrameTruth, Scene, read_truth_jsonl};
+use crate::sim::{FrameTruth, Scene, camera_jpeg, read_truth_jsonl};
 use rayon::prelude::*;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -55,9 +55,8 @@ impl<'a> SceneFrames<'a> {
         let decoded = match self.jpeg_quality {
             // The camera's JPEG, decoded as the mask step decodes it.
             Some(q) => {
-                let codec = default_codec();
-                let jpeg = codec.encode(&f.image, q).map_err(|source| EvalError::Codec { index, source })?;
-                decode_frame(codec, &DecodeLimits::default(), &jpeg)
+                let jpeg = camera_jpeg(&f.image, q).map_err(|source| EvalError::Codec { index, source })?;
+                decode_frame(default_codec(), &DecodeLimits::default(), &jpeg)
                     .map_err(|source| EvalError::Codec { index, source })?
             }
             None => Decoded { image: f.image, source_components: 3 },

@@ -32,9 +32,8 @@
 //! when it is ready for one and skips the rest (counted). On shutdown the
 //! stream bodies end, so the server's graceful shutdown completes.
 
-use super::frame::CAMERA_JPEG_QUALITY;
+use super::frame::{CAMERA_JPEG_QUALITY, camera_jpeg};
 use super::scene::Scene;
-use crate::codec::default_codec;
 use axum::Router;
 use axum::body::Body;
 use axum::extract::State;
@@ -181,7 +180,7 @@ async fn render_loop(
         let seq = (start.elapsed().as_secs_f64() * fps).floor() as u64;
         let index = (seq % count) as u32;
         let scene = scene.clone();
-        let job = tokio::task::spawn_blocking(move || default_codec().encode(&scene.render_image(index), quality));
+        let job = tokio::task::spawn_blocking(move || camera_jpeg(&scene.render_image(index), quality));
         let encoded = tokio::select! {
             biased;
             _ = shutdown.cancelled() => return,

@@ -3,11 +3,22 @@
 use super::labels::{FaceIdMap, count_truth};
 use super::scene::Scene;
 use super::truth::FrameTruth;
-use crate::codec::{CodecError, DecodeLimits, JpegCodec};
+use crate::codec::{CodecError, DecodeLimits, JpegCodec, ZuneCodec};
 use image::{GrayImage, RgbImage};
 
 /// The JPEG quality of a typical network camera's stream.
 pub const CAMERA_JPEG_QUALITY: u8 = 75;
+
+/// Encodes `image` as the simulated camera does: with the pure-Rust
+/// encoder (jpeg-encoder, 4:2:0) in every build. A real camera's encoder is
+/// not the proxy's either; fixing this one means the default and the
+/// `turbojpeg` builds are handed the same bytes and differ only in how they
+/// decode them, which is the part of the pipeline that is ours. (With the
+/// build's own encoder, the suite's figures mixed two encoders' artefacts
+/// into what looked like a decoder difference.)
+pub fn camera_jpeg(image: &RgbImage, quality: u8) -> Result<Vec<u8>, CodecError> {
+    ZuneCodec.encode(image, quality)
+}
 
 /// One rendered frame and everything that is true about it.
 #[derive(Debug, Clone)]
@@ -22,11 +33,13 @@ pub struct SimFrame {
 }
 
 impl SimFrame {
-    /// Passes the image through JPEG at `quality`, as a camera would, and
-    /// returns the JPEG. The truth is geometric and does not change.
-    pub fn compress(&mut self, codec: &dyn JpegCodec, quality: u8) -> Result<Vec<u8>, CodecError> {
-        let jpeg = codec.encode(&self.image, quality)?;
-        self.image = codec.decode(&jpeg, &DecodeLimits::default())?.image;
+    /// Passes the image through the camera's JPEG at `quality`
+    /// ([`camera_jpeg`]) and back through `decoder`, as the proxy would
+    /// see it, and returns the JPEG. The truth is geometric and does not
+    /// change.
+    pub fn compress(&mut self, decoder: &dyn JpegCodec, quality: u8) -> Result<Vec<u8>, CodecError> {
+        let jpeg = camera_jpeg(&self.image, quality)?;
+        self.image = decoder.decode(&jpeg, &DecodeLimits::default())?.image;
         Ok(jpeg)
     }
 }

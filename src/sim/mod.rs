@@ -35,7 +35,7 @@ mod surface;
 pub mod training;
 pub mod truth;
 
-pub use frame::{CAMERA_JPEG_QUALITY, SimFrame};
+pub use frame::{CAMERA_JPEG_QUALITY, SimFrame, camera_jpeg};
 pub use labels::{FaceIdMap, LABEL_BACKGROUND, LABEL_MARKER, LABEL_UNLABELED};
 pub use scenarios::{Scenario, ScenarioInfo, scenario, scenario_infos, scenario_names, scenario_with_seed};
 pub use scene::Scene;

@@ -273,6 +273,21 @@ fn jpeg_round_trip_keeps_size_and_truth() {
     assert!(mean_err < 6.0, "camera quality, not mush: mean error {mean_err}");
 }
 
+/// The simulated camera encodes the same bytes whichever decoder the build
+/// uses, so the default and `turbojpeg` builds are measured on one input
+/// and differ only in their decoding (the suite once mixed the two
+/// encoders' artefacts into a "decoder" difference).
+#[test]
+fn the_camera_bytes_do_not_depend_on_the_build_codec() {
+    let s = sim::scenario("crossing").unwrap();
+    let mut pure = s.render(40);
+    let mut build = pure.clone();
+    let from_pure = pure.compress(&respectful::codec::ZuneCodec, sim::CAMERA_JPEG_QUALITY).unwrap();
+    let from_build = build.compress(default_codec(), sim::CAMERA_JPEG_QUALITY).unwrap();
+    assert!(from_build == from_pure, "{} encoded other bytes than the camera", default_codec().name());
+    assert_eq!(from_build, sim::camera_jpeg(&s.render(40).image, sim::CAMERA_JPEG_QUALITY).unwrap());
+}
+
 #[test]
 fn truth_lines_round_trip_through_jsonl() {
     let s = sim::scenario("occlusion").unwrap();

@@ -4,29 +4,32 @@
 //! supervisor's hand-picked pixels.
 //!
 //! Training frames go through the same camera JPEG round trip as the
-//! evaluated frames (when it is on) and the same blur the detector applies
-//! (7.2), so the classifier learns the colors it will be shown.
+//! evaluated frames (when it is on), and the model is made exactly as
+//! `respectful train --image --mask` makes it with its defaults
+//! ([`calibrate`]: the detector's blur (7.2), a quarter of the labelled area
+//! held out to set the operating point, the labelled markers' sizes
+//! recorded for the detector). So the suite measures the model a user
+//! deploys. (It used to train on every labelled pixel with no sizes, a
+//! model no user gets; on `hd-crossing` that one lost a marker that the
+//! deployed model finds, docs/benchmarks.md.)
 
 use super::error::EvalError;
 use crate::codec::default_codec;
 use crate::natural_order::natural_cmp;
 use crate::sim::Scene;
-use crate::sim::training::{SimTrainError, labeled_samples};
+use crate::sim::training::{SimTrainError, labeled_images};
 use crate::vision::calibrate::{CalibrateOptions, LABEL_BACKGROUND, LABEL_MARKER, LabeledImage, calibrate};
-use crate::vision::samples::{Sample, class_totals};
-use crate::vision::{EtaTable, FeatureSet, Model, TrainOptions, train};
+use crate::vision::{EtaTable, FeatureSet, Model, TrainOptions};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Labeled colors of a training clip.
+/// A training clip's labelled frames.
 #[derive(Debug, Clone)]
 pub struct TrainingSet {
-    pub samples: Vec<Sample>,
-    /// Frames the samples came from.
-    pub frames: u32,
-    /// Wall time to render, compress, blur and count them, milliseconds.
+    pub images: Vec<LabeledImage>,
+    /// Wall time to render and compress them, milliseconds.
     pub collect_ms: f64,
 }
 
@@ -42,18 +45,16 @@ pub fn spread(indices: &[u32], count: Option<u32>) -> Vec<u32> {
     }
 }
 
-/// Renders frames `indices` of `scene`, passes them through JPEG at
-/// `jpeg_quality` (none: raw pixels), blurs them with the detector's σ_l and
-/// counts the colors under the scene's marker and background labels. In
+/// Renders frames `indices` of `scene` with their labels and passes them
+/// through the camera's JPEG at `jpeg_quality` (none: raw pixels), in
 /// parallel over frames.
 pub fn training_set(scene: &Scene, indices: &[u32], jpeg_quality: Option<u8>) -> Result<TrainingSet, EvalError> {
     let started = Instant::now();
-    let samples = labeled_samples(scene, indices, default_codec(), jpeg_quality, TrainOptions::default().blur_sigma_px)
-        .map_err(|e| match e {
-            SimTrainError::Codec { index, source } => EvalError::Codec { index, source },
-            SimTrainError::Train(source) => EvalError::Train { features: FeatureSet::All, source },
-        })?;
-    Ok(TrainingSet { samples, frames: indices.len() as u32, collect_ms: started.elapsed().as_secs_f64() * 1e3 })
+    let images = labeled_images(scene, indices, default_codec(), jpeg_quality).map_err(|e| match e {
+        SimTrainError::Codec { index, source } => EvalError::Codec { index, source },
+        SimTrainError::Train(source) => EvalError::Train { features: FeatureSet::All, source },
+    })?;
+    Ok(TrainingSet { images, collect_ms: started.elapsed().as_secs_f64() * 1e3 })
 }
 
 /// Where a run's model came from, for the reports.
@@ -89,20 +90,38 @@ pub struct PreparedModel {
     pub info: ModelInfo,
 }
 
-/// Trains a model on `set` with the stumps restricted to `features`, and
-/// builds its η table for `eta_threshold`.
+/// Trains a model on `set` with the stumps restricted to `features`, as
+/// `respectful train` does, and builds its η table for `eta_threshold`.
 pub fn train_model(set: &TrainingSet, features: FeatureSet, eta_threshold: f32) -> Result<PreparedModel, EvalError> {
-    let options = TrainOptions { features, ..TrainOptions::default() };
+    calibrated(&set.images, features, eta_threshold, "trained", None, "the training clip")
+}
+
+/// [`calibrate`] with `respectful train`'s defaults, then the η table.
+/// `what` names the images in an error.
+fn calibrated(
+    images: &[LabeledImage],
+    features: FeatureSet,
+    eta_threshold: f32,
+    source: &'static str,
+    path: Option<String>,
+    what: &str,
+) -> Result<PreparedModel, EvalError> {
+    let options =
+        CalibrateOptions { train: TrainOptions { features, ..TrainOptions::default() }, ..CalibrateOptions::default() };
     let started = Instant::now();
-    let (model, _) = train(&set.samples, &options, |_| {}).map_err(|source| EvalError::Train { features, source })?;
+    let calibration = calibrate(images, &options, |_, _| {}, |_| {})
+        .map_err(|source| EvalError::Calibrate { dir: what.to_string(), source })?;
     let train_ms = started.elapsed().as_secs_f64() * 1e3;
-    let (marker_px, background_px) = class_totals(&set.samples);
-    let mut prepared = prepare(model, eta_threshold, "trained", None)?;
+    let count = |want: u8| -> u64 {
+        images.iter().map(|i| i.labels.as_raw().iter().filter(|&&l| l == want).count() as u64).sum()
+    };
+    let colors = calibration.model.training().training_colors;
+    let mut prepared = prepare(calibration.model, eta_threshold, source, path)?;
     prepared.info.train_ms = train_ms;
-    prepared.info.training_frames = Some(set.frames);
-    prepared.info.marker_px = Some(marker_px);
-    prepared.info.background_px = Some(background_px);
-    prepared.info.colors = Some(set.samples.len());
+    prepared.info.training_frames = Some(images.len() as u32);
+    prepared.info.marker_px = Some(count(LABEL_MARKER));
+    prepared.info.background_px = Some(count(LABEL_BACKGROUND));
+    prepared.info.colors = Some(colors);
     Ok(prepared)
 }
 
@@ -149,22 +168,8 @@ pub fn train_from_set(dir: &Path, features: FeatureSet, eta_threshold: f32) -> R
         .map(|(image, mask)| LabeledImage::load(image, mask, &limits))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|source| EvalError::Calibrate { dir: dir.display().to_string(), source })?;
-    let options =
-        CalibrateOptions { train: TrainOptions { features, ..TrainOptions::default() }, ..CalibrateOptions::default() };
-    let started = Instant::now();
-    let calibration = calibrate(&images, &options, |_, _| {}, |_| {})
-        .map_err(|source| EvalError::Calibrate { dir: dir.display().to_string(), source })?;
-    let train_ms = started.elapsed().as_secs_f64() * 1e3;
-    let marker_px: u64 =
-        images.iter().map(|i| i.labels.as_raw().iter().filter(|&&l| l == LABEL_MARKER).count() as u64).sum();
-    let background_px: u64 =
-        images.iter().map(|i| i.labels.as_raw().iter().filter(|&&l| l == LABEL_BACKGROUND).count() as u64).sum();
-    let mut prepared = prepare(calibration.model, eta_threshold, "footage train/", Some(dir.display().to_string()))?;
-    prepared.info.train_ms = train_ms;
-    prepared.info.training_frames = Some(images.len() as u32);
-    prepared.info.marker_px = Some(marker_px);
-    prepared.info.background_px = Some(background_px);
-    Ok(prepared)
+    let dir_name = dir.display().to_string();
+    calibrated(&images, features, eta_threshold, "footage train/", Some(dir_name.clone()), &dir_name)
 }
 
 /// `(image, mask)` pairs of a training directory, in natural name order.

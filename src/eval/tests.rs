@@ -40,12 +40,24 @@ fn model() -> &'static PreparedModel {
         let train = tiny_scene(99);
         let indices = spread(&(0..train.frame_count()).collect::<Vec<_>>(), Some(10));
         let set = training_set(&train, &indices, Some(75)).unwrap();
-        assert_eq!(set.frames, 10);
+        assert_eq!(set.images.len(), 10);
         train_model(&set, FeatureSet::All, 0.5).unwrap()
     })
 }
 
 fn no_progress(_: Progress) {}
+
+/// The suite's model is the one `respectful train --image --mask` makes
+/// with its defaults: the labelled markers' sizes recorded for the
+/// detector, figures on a held-out quarter of the labels.
+#[test]
+fn the_suite_trains_the_model_a_user_would_deploy() {
+    let m = model().table.model();
+    let sizes = m.marker_sizes().expect("the labelled markers' sizes are recorded");
+    assert!(sizes.markers > 0, "{sizes:?}");
+    let figures = m.training().figures.as_ref().expect("the trainer's figures are recorded");
+    assert!(figures.validation.is_some(), "a quarter of the labels is held out");
+}
 
 /// Paints `ellipses(image)` every frame.
 #[derive(Debug)]

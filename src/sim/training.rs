@@ -8,6 +8,7 @@
 use super::{CAMERA_JPEG_QUALITY, Scenario, Scene};
 use crate::codec::{CodecError, JpegCodec};
 use crate::params::linear_scale;
+use crate::vision::calibrate::LabeledImage;
 use crate::vision::samples::ColorCounts;
 use crate::vision::train::{TrainError, TrainOptions, TrainReport, train};
 use crate::vision::{Model, Sample, gaussian_blur};
@@ -49,6 +50,34 @@ pub fn labeled_samples(
         })
         .try_reduce(ColorCounts::default, |a, b| Ok(a.merge(b)))?;
     Ok(counts.into_samples())
+}
+
+// The simulator's labels are the values `respectful train` reads from a mask.
+const _: () = assert!(
+    super::LABEL_MARKER == crate::vision::calibrate::LABEL_MARKER
+        && super::LABEL_BACKGROUND == crate::vision::calibrate::LABEL_BACKGROUND
+);
+
+/// Frames `indices` of `scene` with their labels, after the camera's JPEG
+/// at `jpeg_quality` (`None`: raw pixels) and `decoder`: what a user hands
+/// `respectful train --image --mask` (the labels' values are the ones it
+/// reads). Rendered in parallel.
+pub fn labeled_images(
+    scene: &Scene,
+    indices: &[u32],
+    decoder: &dyn JpegCodec,
+    jpeg_quality: Option<u8>,
+) -> Result<Vec<LabeledImage>, SimTrainError> {
+    indices
+        .par_iter()
+        .map(|&index| {
+            let mut frame = scene.render(index);
+            if let Some(q) = jpeg_quality {
+                frame.compress(decoder, q).map_err(|source| SimTrainError::Codec { index, source })?;
+            }
+            Ok(LabeledImage { name: frame.truth.frame, image: frame.image, labels: frame.labels })
+        })
+        .collect()
 }
 
 /// Trains a model on `scenario`'s training clip (a different seed from the

@@ -1,9 +1,10 @@
-//! A marker model from a scene's own labels: how the demo gets its model at
-//! start-up and how the evaluation trains one per scenario (paper 6.1 and
-//! 7.2, with the scene's exact label masks instead of a supervisor's clicks).
+//! A marker model from a scene's own labels (paper 6.1 and 7.2, with the
+//! scene's exact label masks instead of a supervisor's clicks): the demo
+//! boosts on [`labeled_samples`] at start-up; the evaluation takes
+//! [`labeled_images`] and trains on them as `respectful train` does.
 //!
-//! Frames go through camera-quality JPEG first, then the detector's blur,
-//! exactly as frames will reach the detector at run time.
+//! Frames go through camera-quality JPEG first (and, for the samples, the
+//! detector's blur), exactly as frames will reach the detector at run time.
 
 use super::{CAMERA_JPEG_QUALITY, Scenario, Scene};
 use crate::codec::{CodecError, JpegCodec};

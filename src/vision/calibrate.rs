@@ -31,7 +31,7 @@
 use super::adaboost::Model;
 use super::blur::gaussian_blur;
 use super::components::Component;
-use super::detector::{Verdict, edge_allowance, judge};
+use super::detector::{Verdict, judge};
 use super::samples::{ColorCounts, Label, Sample};
 use super::sizes::MarkerSizes;
 use super::table::{classify_exact_into, threshold_q};
@@ -588,13 +588,7 @@ fn evaluate(
             {
                 let comp = &comps[*c as usize - 1];
                 let aspect = comp.bounds.width() as f32 / comp.bounds.height() as f32;
-                // A marker cut by the image's edge is measured at its size over
-                // the detector's edge allowance, the size at which the detector
-                // treats it: it already passes with a fraction of ζ₁, so taking
-                // its cut size as the smallest marker would discount it twice
-                // and pull ζ₁ down towards specks.
-                let area = comp.pixels as f64 / (w as f64 * h as f64);
-                measured.push((area / f64::from(edge_allowance(&comp.bounds, w, h, &options.detector)), aspect));
+                measured.push((comp.pixels as f64 / (w as f64 * h as f64), aspect));
             }
         }
         classified.push(Classified { q, id, comps, best });
@@ -805,48 +799,6 @@ mod tests {
         let cal_u = calibrate(&images, &unbalanced, |_, _| {}, |_| {}).unwrap();
         let vu = cal_u.figures.validation.unwrap();
         assert!(vu.marker_recall <= v.marker_recall, "{} vs {}", vu.describe(), v.describe());
-    }
-
-    #[test]
-    fn a_marker_cut_by_the_edge_counts_as_the_detector_judges_it() {
-        let sizes_of = |images: &[LabeledImage], edge_min_pixels_fraction: f32| {
-            let detector = DetectorParams { edge_min_pixels_fraction, ..DetectorParams::default() };
-            let options = CalibrateOptions { detector, ..CalibrateOptions::default() };
-            calibrate(images, &options, |_, _| {}, |_| {}).unwrap().marker_sizes.unwrap()
-        };
-        // The scene's markers, and then one more cut by the left edge (16x20
-        // of its 32x20 px in view), labelled like the others.
-        let mut images: Vec<LabeledImage> = (0..3).map(|s| scene(s, 20)).collect();
-        let whole = sizes_of(&images, 0.5);
-        let li = &mut images[0];
-        for y in 230..250u32 {
-            for x in 0..16u32 {
-                li.image.put_pixel(x, y, Rgb([215, 175, 28]));
-                if (238..243).contains(&y) && x < 5 {
-                    li.labels.put_pixel(x, y, Luma([LABEL_MARKER]));
-                }
-            }
-        }
-        // Without an edge allowance (the paper's detector) the cut marker is
-        // the smallest and sets ζ₁.
-        let paper = sizes_of(&images, 1.0);
-        assert_eq!(paper.markers, whole.markers + 1, "{paper:?}");
-        assert!(paper.min_area_fraction < 0.8 * whole.min_area_fraction, "{paper:?} vs {whole:?}");
-        // The default detector asks only half of ζ₁ of it, so it counts at
-        // twice its cut size: no longer the smallest, ζ₁ stays where the whole
-        // markers put it, and the cut marker still passes at the edge.
-        let default = sizes_of(&images, 0.5);
-        assert_eq!(
-            default.min_area_fraction,
-            whole.min_area_fraction.min(2.0 * paper.min_area_fraction),
-            "{default:?}"
-        );
-        assert!(default.max_area_fraction >= 2.0 * paper.min_area_fraction, "{default:?}");
-        let (z_paper, z_default) = (paper.zeta().unwrap(), default.zeta().unwrap());
-        assert_eq!(z_default.min_marker_pixels, whole.zeta().unwrap().min_marker_pixels);
-        assert!(z_default.min_marker_pixels > 1.2 * z_paper.min_marker_pixels, "{z_default:?} vs {z_paper:?}");
-        let cut_px = paper.min_area_fraction * 640.0 * 480.0;
-        assert!(cut_px >= 0.5 * f64::from(z_default.min_marker_pixels), "{cut_px} vs {z_default:?}");
     }
 
     #[test]

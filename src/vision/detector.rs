@@ -24,7 +24,6 @@ use super::blur::GaussianBlur;
 use super::components::{Component, ComponentFinder};
 use super::eta::{Detection, EtaMap};
 use super::table::{EtaTable, TableError};
-use crate::geometry::PixelRect;
 use crate::params::{DetectorParams, Params, linear_scale};
 use image::RgbImage;
 use std::sync::Arc;
@@ -198,7 +197,8 @@ pub(crate) enum Verdict {
 /// ([`Params::scaled_to`]).
 pub(crate) fn judge(c: &Component, scaled: &DetectorParams, width: u32, height: u32) -> Verdict {
     let b = c.bounds;
-    let fraction = edge_allowance(&b, width, height, scaled);
+    let at_edge = b.x0 == 0 || b.y0 == 0 || b.x1 >= width || b.y1 >= height;
+    let fraction = if at_edge { scaled.edge_min_pixels_fraction } else { 1.0 };
     if (c.pixels as f32) < scaled.zeta1_px() * fraction {
         return Verdict::TooSmall;
     }
@@ -211,14 +211,6 @@ pub(crate) fn judge(c: &Component, scaled: &DetectorParams, width: u32, height: 
     } else {
         Verdict::Marker
     }
-}
-
-/// The fraction of ζ₁ a component with box `b` on a `width` x `height`
-/// frame must reach: [`DetectorParams::edge_min_pixels_fraction`] when the
-/// box touches the frame's edge (the frame cuts that marker), else 1.
-pub(crate) fn edge_allowance(b: &PixelRect, width: u32, height: u32, params: &DetectorParams) -> f32 {
-    let at_edge = b.x0 == 0 || b.y0 == 0 || b.x1 >= width || b.y1 >= height;
-    if at_edge { params.edge_min_pixels_fraction } else { 1.0 }
 }
 
 fn check_params(params: &DetectorParams) -> Result<(), DetectorError> {

@@ -40,10 +40,7 @@ pub struct MarkerSizes {
     /// Labelled markers the pipeline recovered, whose sizes these are.
     pub markers: usize,
     /// Pixels of the smallest recovered marker's component, as a fraction
-    /// of its frame's area. A component that touches its image's edge
-    /// counts at its pixels over the detector's edge allowance
-    /// ([`crate::params::DetectorParams::edge_min_pixels_fraction`]), as
-    /// the detector judges it.
+    /// of its frame's area.
     pub min_area_fraction: f64,
     /// Median of the same.
     pub median_area_fraction: f64,

@@ -21,16 +21,26 @@
 //! Cameras and viewers run on their own one-thread tokio runtime; the proxy
 //! gets a runtime like `respectful serve`'s, plus its pool of mask threads
 //! and rayon's pool, all on the same cores.
+//!
+//! Before the runs it times the worker step alone on the same clip (the
+//! proxy's `MaskStep`, one core, a one-thread rayon pool, no HTTP): the
+//! capacity `cores / step` is what the proxy could mask if the mask threads
+//! had the cores to themselves and nothing else cost anything. Each run's
+//! masked frames/s is printed as a share of it; at overload (`queue_full`
+//! above 0) that share is what the HTTP side, the hand-offs and the
+//! sharing of the cores cost.
 
 use bytes::{Buf, Bytes, BytesMut};
 use futures_util::StreamExt;
 use respectful::app::Proxy;
 use respectful::codec::default_codec;
+use respectful::config::CameraConfig;
 use respectful::config::Config;
+use respectful::frame::Frame;
 use respectful::masking::{HoldReason, MaskedFrame};
 use respectful::metrics::Metrics;
 use respectful::params::DetectorParams;
-use respectful::pipeline::{FaceLocator, MarkerLocator};
+use respectful::pipeline::{FaceLocator, LocatorSlot, MarkerLocator, MaskStep};
 use respectful::sim::training::train_on_scenario;
 use respectful::sim::{CAMERA_JPEG_QUALITY, scenario};
 use respectful::vision::{EtaTable, TrainOptions};
@@ -158,6 +168,15 @@ fn cpu_seconds() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
+/// CPU time the hypervisor gave to others while this VM wanted it ("steal",
+/// all cores), seconds since boot (Linux /proc/stat; 0 on bare metal).
+fn steal_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/stat") else { return f64::NAN };
+    // "cpu  user nice system idle iowait irq softirq steal ..."
+    let steal = stat.lines().next().and_then(|l| l.split_whitespace().nth(8)).and_then(|f| f.parse::<f64>().ok());
+    steal.map_or(f64::NAN, |t| t / 100.0)
+}
+
 /// CPU seconds and voluntary / involuntary context switches of one thread
 /// group, summed over the threads whose name maps to it.
 #[derive(Debug, Clone, Copy, Default)]
@@ -254,6 +273,8 @@ struct Outcome {
     max_ms: f64,
     /// Cores this process used over the window (proxy, cameras, viewers).
     cores_used: f64,
+    /// Cores' worth of CPU the hypervisor took over the window.
+    steal_cores: f64,
     /// Length of the window, seconds.
     secs: f64,
     /// Per thread group over the window.
@@ -352,10 +373,12 @@ fn run(
         )
     };
     std::thread::sleep(WARMUP);
-    let (t0, m0, cpu0, threads0) = (Instant::now(), metrics(&client), cpu_seconds(), thread_use());
+    let (t0, m0, cpu0, threads0, steal0) =
+        (Instant::now(), metrics(&client), cpu_seconds(), thread_use(), steal_seconds());
     let sent0: usize = sends.iter().map(|s| s.lock().expect("sends").len()).sum();
     std::thread::sleep(WINDOW);
-    let (t1, m1, cpu1, threads1) = (Instant::now(), metrics(&client), cpu_seconds(), thread_use());
+    let (t1, m1, cpu1, threads1, steal1) =
+        (Instant::now(), metrics(&client), cpu_seconds(), thread_use(), steal_seconds());
     let sent1: usize = sends.iter().map(|s| s.lock().expect("sends").len()).sum();
     let secs = (t1 - t0).as_secs_f64();
 
@@ -395,8 +418,91 @@ fn run(
         p99_ms: percentile(&latencies, 0.99),
         max_ms: latencies.last().copied().unwrap_or(f64::NAN),
         cores_used: (cpu1 - cpu0) / secs,
+        steal_cores: (steal1 - steal0) / secs,
         secs,
         threads: thread_use_delta(&threads0, &threads1),
+    }
+}
+
+/// The options that take a value.
+const VALUE_FLAGS: [&str; 3] = ["--queue-frames", "--mask-workers", "--tokio-workers"];
+
+/// Passes over the clip when timing the step alone (after one warm-up pass).
+const STEP_PASSES: usize = 3;
+
+/// The worker step alone on `clip`, ms per frame, median, 10th and 90th
+/// percentile: `threads` plain threads at once (each a one-thread rayon
+/// pool, as a mask thread is), each stepping `cameras` cameras' own
+/// `MaskStep`s (as `cam` configures them) in turn, one frame each, every
+/// camera looping the clip (one connection, frames 100 ms apart, so its
+/// tracker runs on as in the proxy). With one camera and one thread this
+/// is the step the capacity is measured by; more cameras add their state's
+/// cache misses, more threads the sharing of the caches and memory.
+fn step_alone(table: &Arc<EtaTable>, clip: &[Bytes], cam: &CameraConfig, cameras: usize, threads: usize) -> Stats {
+    let per_thread = cameras.div_ceil(threads).max(1);
+    let ms: Vec<f64> = std::thread::scope(|scope| {
+        let runs: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(move || {
+                    let mut steps: Vec<MaskStep> = (0..per_thread)
+                        .map(|_| {
+                            let (params, face) = (cam.params, cam.face);
+                            let locator = MarkerLocator::new(
+                                Arc::clone(table),
+                                params,
+                                face,
+                                cam.pipeline.tracking,
+                                cam.pipeline.seed,
+                            )
+                            .expect("valid parameters");
+                            let slot: LocatorSlot =
+                                Arc::new(Mutex::new(Some(Box::new(locator) as Box<dyn FaceLocator>)));
+                            MaskStep::new(default_codec(), &cam.pipeline, slot)
+                        })
+                        .collect();
+                    let one_core = rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a one-thread pool");
+                    let start = Instant::now();
+                    let mut ms = Vec::with_capacity(clip.len() * STEP_PASSES);
+                    one_core.install(|| {
+                        for n in 0..clip.len() * (1 + STEP_PASSES) {
+                            let (camera, seq) = (n % per_thread, n / per_thread);
+                            let frame = Frame {
+                                seq: seq as u64,
+                                captured_at: start + FRAME_INTERVAL * seq as u32,
+                                connection: 0,
+                                jpeg: clip[seq % clip.len()].clone(),
+                            };
+                            let t = Instant::now();
+                            let report = steps[camera].step(&frame);
+                            let elapsed = t.elapsed().as_secs_f64() * 1e3;
+                            assert!(report.outcome.is_ok(), "the clip's frames mask");
+                            if n >= clip.len() {
+                                ms.push(elapsed);
+                            }
+                        }
+                    });
+                    ms
+                })
+            })
+            .collect();
+        runs.into_iter().flat_map(|r| r.join().expect("a step thread")).collect()
+    });
+    let mut ms = ms;
+    ms.sort_by(f64::total_cmp);
+    Stats { median: percentile(&ms, 0.5), p10: percentile(&ms, 0.1), p90: percentile(&ms, 0.9) }
+}
+
+/// Median and spread of some timings, ms.
+#[derive(Debug, Clone, Copy)]
+struct Stats {
+    median: f64,
+    p10: f64,
+    p90: f64,
+}
+
+impl std::fmt::Display for Stats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:.2} ms [{:.2}-{:.2}]", self.median, self.p10, self.p90)
     }
 }
 
@@ -411,7 +517,8 @@ fn main() {
     let counts: Vec<usize> = args
         .iter()
         .enumerate()
-        .filter(|(i, _)| *i == 0 || !args[i - 1].starts_with("--"))
+        // Not the value of a flag above (cargo passes `--bench` first, a flag without one).
+        .filter(|(i, _)| *i == 0 || !VALUE_FLAGS.contains(&args[i - 1].as_str()))
         .filter_map(|(_, a)| a.parse().ok())
         .collect();
     let counts = if counts.is_empty() { vec![1, 10, 40] } else { counts };
@@ -448,6 +555,25 @@ fn main() {
         rayon::current_num_threads(),
         options.tokio_workers.map_or(format!("{cores} (default)"), |w| w.to_string())
     );
+    // The camera configuration every run's cameras get (see `run`).
+    let demo = Config::for_demo(
+        "127.0.0.1:0".parse().expect("addr"),
+        reqwest::Url::parse("http://127.0.0.1:9/axis-cgi/mjpg/video.cgi").expect("url"),
+    );
+    let most = counts.iter().copied().max().unwrap_or(1);
+    let alone = step_alone(&table, &clip, &demo.cameras[0], 1, 1);
+    let capacity_fps = cores as f64 * 1e3 / alone.median;
+    println!(
+        "worker step alone on this clip (median [10th-90th percentile] of {} frames per thread), one camera on one \
+         core: {alone}; capacity = {cores} cores / step = {capacity_fps:.0} frames/s",
+        clip.len() * STEP_PASSES
+    );
+    let rotating = step_alone(&table, &clip, &demo.cameras[0], most, 1);
+    println!("  {most} cameras' state in turn, one thread: {rotating}");
+    if cores > 1 {
+        let shared = step_alone(&table, &clip, &demo.cameras[0], most, cores);
+        println!("  {most} cameras, {cores} threads at once: {shared}");
+    }
     let clip = Arc::new(clip);
     let harness = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
@@ -462,7 +588,7 @@ fn main() {
         rows.push(o);
     }
     println!(
-        "\n{:>7} {:>8} {:>9} {:>8} {:>8} {:>7} {:>10} {:>9} {:>9} {:>8} {:>8} {:>8} {:>6}",
+        "\n{:>7} {:>8} {:>9} {:>8} {:>8} {:>7} {:>10} {:>9} {:>9} {:>8} {:>8} {:>8} {:>6} {:>6} {:>12}",
         "cameras",
         "offered",
         "delivered",
@@ -475,11 +601,13 @@ fn main() {
         "p50 ms",
         "p99 ms",
         "max ms",
-        "cores"
+        "cores",
+        "steal",
+        "of capacity"
     );
     for o in &rows {
         println!(
-            "{:>7} {:>8.1} {:>9.1} {:>8.2} {:>8.1} {:>7.1} {:>10.1} {:>9.1} {:>9.1} {:>8.1} {:>8.1} {:>8.1} {:>6.2}",
+            "{:>7} {:>8.1} {:>9.1} {:>8.2} {:>8.1} {:>7.1} {:>10.1} {:>9.1} {:>9.1} {:>8.1} {:>8.1} {:>8.1} {:>6.2} {:>6.2} {:>11.0}%",
             o.cameras,
             o.offered_fps,
             o.delivered_fps,
@@ -492,7 +620,9 @@ fn main() {
             o.p50_ms,
             o.p99_ms,
             o.max_ms,
-            o.cores_used
+            o.cores_used,
+            o.steal_cores,
+            100.0 * o.masked_fps / capacity_fps
         );
     }
     println!("\nper thread group over the window: cores (user share), context switches per masked frame");
@@ -523,6 +653,8 @@ fn main() {
         }
     }
     println!("(latency over masked parts only: camera send of frame i -> viewer receipt of X-Frame-Seq i;");
-    println!(" cores = CPU time this process got over the window / wall time, out of {cores})");
+    println!(" cores = CPU time this process got over the window / wall time, out of {cores};");
+    println!(" steal = cores' worth of time the hypervisor gave to other guests while this machine wanted it;");
+    println!(" of capacity = masked / ({cores} cores / the step alone), the share the proxy delivers at overload)");
     println!("load average after: {}", loadavg());
 }

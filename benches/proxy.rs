@@ -440,17 +440,16 @@ const STEP_PASSES: usize = 3;
 /// cache misses, more threads the sharing of the caches and memory.
 fn step_alone(table: &Arc<EtaTable>, clip: &[Bytes], cam: &CameraConfig, cameras: usize, threads: usize) -> Stats {
     let per_thread = cameras.div_ceil(threads).max(1);
-    let ms: Vec<f64> = std::thread::scope(|scope| {
+    let mut ms: Vec<f64> = std::thread::scope(|scope| {
         let runs: Vec<_> = (0..threads)
             .map(|_| {
                 scope.spawn(move || {
                     let mut steps: Vec<MaskStep> = (0..per_thread)
                         .map(|_| {
-                            let (params, face) = (cam.params, cam.face);
                             let locator = MarkerLocator::new(
                                 Arc::clone(table),
-                                params,
-                                face,
+                                cam.params,
+                                cam.face,
                                 cam.pipeline.tracking,
                                 cam.pipeline.seed,
                             )
@@ -487,7 +486,6 @@ fn step_alone(table: &Arc<EtaTable>, clip: &[Bytes], cam: &CameraConfig, cameras
             .collect();
         runs.into_iter().flat_map(|r| r.join().expect("a step thread")).collect()
     });
-    let mut ms = ms;
     ms.sort_by(f64::total_cmp);
     Stats { median: percentile(&ms, 0.5), p10: percentile(&ms, 0.1), p90: percentile(&ms, 0.9) }
 }

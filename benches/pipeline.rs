@@ -3,10 +3,12 @@
 //! components, paper 8), track (2000 particles per filter, paper 9), paint
 //! the face ellipses, JPEG encode; their sum; the whole worker step
 //! measured as one; and the ratios to the codec floor, which any proxy
-//! that re-encodes pays: the codec's own decode (our decode minus the JPEG
-//! validation it runs first, timed apart) + the encode. Decode, validation
-//! and encode are timed alone; detect, track and paint are the step's own
-//! stage timings.
+//! that re-encodes pays: the codec's own RGB decode (without the JPEG
+//! validation ours runs first, timed apart) + the RGB encode. Decode,
+//! validation and encode are timed alone, in the form the step uses (YCbCr
+//! planes with libjpeg-turbo, RGB with the pure-Rust codec), and so is the
+//! floor in that form ("planes floor": what a proxy that never leaves
+//! YCbCr pays); detect, track and paint are the step's own stage timings.
 //!
 //! `cargo bench --bench pipeline`. Frames are synthetic scenes (hat
 //! wearers walking in a cluttered lab, sensor noise) through JPEG at camera
@@ -18,7 +20,7 @@
 
 use bytes::Bytes;
 use image::RgbImage;
-use respectful::codec::{DecodeLimits, JpegCodec, default_codec, validate_jpeg};
+use respectful::codec::{DecodeLimits, JpegCodec, Pixels, default_codec, validate_jpeg};
 use respectful::frame::Frame;
 use respectful::masking::MarkerPreset;
 use respectful::params::{DetectorParams, Params};
@@ -96,6 +98,9 @@ struct Row {
     stages: Vec<(&'static str, Stats)>,
     /// The validation inside `decode`.
     validate: Stats,
+    /// The codec's RGB decode (validation included) and RGB encode.
+    rgb_decode: Stats,
+    rgb_encode: Stats,
     whole: Stats,
     tracks: f64,
     /// Output boxes per frame by kind, and detections per frame.
@@ -108,8 +113,13 @@ impl Row {
         self.stages.iter().find(|s| s.0 == name).map_or(f64::NAN, |s| s.1.median)
     }
 
-    /// The codec's own decode and the encode, medians, ms.
+    /// The codec floor: its own RGB decode and the RGB encode, medians, ms.
     fn floor(&self) -> f64 {
+        self.rgb_decode.median - self.validate.median + self.rgb_encode.median
+    }
+
+    /// The floor in the step's own pixel form (planes or RGB), ms.
+    fn form_floor(&self) -> f64 {
         self.stage("decode") - self.validate.median + self.stage("encode")
     }
 }
@@ -123,7 +133,11 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
     let params = Params::default();
     let face = MarkerPreset::Hat.mapping();
 
+    // The step's decode: YCbCr planes where the codec has them.
     let decode = per_item(&jpegs, |j| {
+        black_box(codec.decode_frame(j, &limits).expect("decodable"));
+    });
+    let rgb_decode = per_item(&jpegs, |j| {
         black_box(codec.decode(j, &limits).expect("decodable"));
     });
     // The fail-closed check every decode runs first (issue 10); the codec
@@ -132,9 +146,20 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
         black_box(validate_jpeg(j, &limits).expect("valid"));
     });
     let images: Vec<RgbImage> = jpegs.iter().map(|j| codec.decode(j, &limits).expect("decodable").image).collect();
-    let encode = per_item(&images, |img| {
+    let rgb_encode = per_item(&images, |img| {
         black_box(codec.encode(img, SERVED_QUALITY).expect("encodable"));
     });
+    let frames: Vec<Pixels> = jpegs.iter().map(|j| codec.decode_frame(j, &limits).expect("decodable").pixels).collect();
+    let encode = per_item(&frames, |pixels| {
+        black_box(
+            match pixels {
+                Pixels::Rgb(img) => codec.encode(img, SERVED_QUALITY),
+                Pixels::Yuv420(planes) => codec.encode_yuv420(planes, SERVED_QUALITY),
+            }
+            .expect("encodable"),
+        );
+    });
+    let form = if matches!(frames[0], Pixels::Yuv420(_)) { "YCbCr planes" } else { "RGB" };
 
     // The worker's step as one, the proxy's own MaskStep: decode → chroma →
     // locate (shrink to the working size, detect, track) → paint → encode.
@@ -184,13 +209,15 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
     let n = (FRAMES as usize * PASSES) as f64;
     Row {
         label: format!(
-            "{width}x{height}, {wearers} wearer{} (detected at 1/{factor}: {}x{})",
+            "{width}x{height}, {wearers} wearer{} (detected at 1/{factor}: {}x{}; {form})",
             if wearers == 1 { "" } else { "s" },
             width.div_ceil(factor),
             height.div_ceil(factor)
         ),
         megapixels: f64::from(width) * f64::from(height) / 1e6,
         validate,
+        rgb_decode,
+        rgb_encode,
         stages: vec![("decode", decode), ("detect", detect), ("track", track), ("paint", paint), ("encode", encode)],
         whole: stats(whole_ms),
         tracks: tracks as f64 / n,
@@ -228,8 +255,8 @@ fn main() {
             .collect()
     });
     println!(
-        "figures: median [10th-90th percentile] ms, and the median over the codec floor: the codec's own decode \
-         (our decode minus the JPEG validation it runs first) + encode"
+        "figures: median [10th-90th percentile] ms, and the median over the codec floor: the codec's own RGB decode \
+         (our decode minus the JPEG validation it runs first) + RGB encode"
     );
     for row in &rows {
         println!(
@@ -262,21 +289,28 @@ fn main() {
             w.median / floor,
             1e3 / w.median
         );
-        println!("  codec floor (codec decode + encode) {floor:.2} ms");
+        let (d, e) = (row.rgb_decode, row.rgb_encode);
+        println!(
+            "  codec floor (codec RGB decode {:.2} - validate + RGB encode {:.2}) {floor:.2} ms; in the step's form {:.2} ms",
+            d.median,
+            e.median,
+            row.form_floor()
+        );
     }
     println!("\nsummary (worker step = the proxy's MaskStep, one core)");
     println!(
-        "  {:<50} {:>8} {:>8} {:>6} {:>13} {:>12} {:>12}",
-        "scene", "floor ms", "step ms", "ratio", "w/o validate", "floor ms/Mpx", "step ms/Mpx"
+        "  {:<64} {:>8} {:>8} {:>6} {:>13} {:>12} {:>12} {:>12}",
+        "scene", "floor ms", "step ms", "ratio", "w/o validate", "vs its form", "floor ms/Mpx", "step ms/Mpx"
     );
     for row in &rows {
         let floor = row.floor();
         let step = row.whole.median;
         println!(
-            "  {:<50} {floor:>8.2} {step:>8.2} {:>5.2}x {:>12.2}x {:>12.2} {:>12.2}",
+            "  {:<64} {floor:>8.2} {step:>8.2} {:>5.2}x {:>12.2}x {:>11.2}x {:>12.2} {:>12.2}",
             row.label,
             step / floor,
             (step - row.validate.median) / floor,
+            step / row.form_floor(),
             floor / row.megapixels,
             step / row.megapixels
         );

@@ -7,8 +7,9 @@
 
 FROM rust:1-slim-bookworm AS build
 # libjpeg-turbo: the image is built with the turbojpeg feature (about twice
-# as fast on JPEG decode and encode as the pure-Rust default).
-RUN apt-get update && apt-get install -y --no-install-recommends pkg-config libturbojpeg0-dev \
+# as fast on JPEG decode and encode as the pure-Rust default), which builds
+# libjpeg-turbo 3 from source with CMake and NASM and links it statically.
+RUN apt-get update && apt-get install -y --no-install-recommends cmake nasm \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
@@ -20,7 +21,7 @@ COPY config config
 RUN cargo build --release --locked --features turbojpeg --bin respectful && strip target/release/respectful
 
 FROM debian:bookworm-slim
-RUN apt-get update && apt-get install -y --no-install-recommends ca-certificates curl libturbojpeg0 \
+RUN apt-get update && apt-get install -y --no-install-recommends ca-certificates curl \
     && rm -rf /var/lib/apt/lists/* \
     && useradd --system --uid 10001 --home-dir /nonexistent --shell /usr/sbin/nologin respectful
 COPY --from=build /src/target/release/respectful /usr/local/bin/respectful

@@ -20,6 +20,7 @@ mod mjpeg;
 #[cfg(feature = "turbojpeg")]
 mod turbo;
 mod validate;
+mod yuv;
 mod zune;
 
 pub use image_file::{ImageFileError, decode_image, decode_image_bytes, encode_png, read_image_file, write_image_file};
@@ -29,9 +30,11 @@ pub use turbo::TurboCodec;
 pub use validate::{
     DamageKind, JpegDamage, JpegSummary, MAX_HUFFMAN_TABLES, MAX_SCANS, MAX_SEGMENTS, ScanPos, validate_jpeg,
 };
+pub use yuv::{Yuv420, rgb_to_ycbcr, ycbcr_to_rgb};
 pub use zune::ZuneCodec;
 
 use image::RgbImage;
+use std::borrow::Cow;
 
 /// Default cap on the width of a decoded image, pixels.
 pub const MAX_WIDTH_PX: u32 = 8192;
@@ -125,6 +128,45 @@ pub struct Decoded {
     pub source_components: u8,
 }
 
+/// Decoded pixels, in the form the backend made them.
+#[derive(Debug, Clone)]
+pub enum Pixels {
+    Rgb(RgbImage),
+    /// YCbCr planes, 4:2:0 (see [`Yuv420`]).
+    Yuv420(Yuv420),
+}
+
+impl Pixels {
+    pub fn dimensions(&self) -> (u32, u32) {
+        match self {
+            Pixels::Rgb(image) => image.dimensions(),
+            Pixels::Yuv420(planes) => planes.dimensions(),
+        }
+    }
+
+    /// The pixels in RGB (converted from planes, or borrowed).
+    pub fn to_rgb(&self) -> Cow<'_, RgbImage> {
+        match self {
+            Pixels::Rgb(image) => Cow::Borrowed(image),
+            Pixels::Yuv420(planes) => Cow::Owned(planes.to_rgb()),
+        }
+    }
+}
+
+/// A camera frame decoded for the mask step ([`JpegCodec::decode_frame`]).
+#[derive(Debug, Clone)]
+pub struct DecodedFrame {
+    pub pixels: Pixels,
+    /// As in [`Decoded`].
+    pub source_components: u8,
+}
+
+impl From<Decoded> for DecodedFrame {
+    fn from(d: Decoded) -> Self {
+        Self { pixels: Pixels::Rgb(d.image), source_components: d.source_components }
+    }
+}
+
 /// A JPEG decoder/encoder backend.
 pub trait JpegCodec: Send + Sync + std::fmt::Debug {
     /// Short backend name for logs and benchmarks.
@@ -134,6 +176,17 @@ pub trait JpegCodec: Send + Sync + std::fmt::Debug {
     /// Encodes RGB pixels as a baseline 4:2:0 JFIF with no metadata.
     /// `quality` is 1..=100.
     fn encode(&self, image: &RgbImage, quality: u8) -> Result<Vec<u8>, CodecError>;
+    /// Decodes a camera frame for the mask step: as [`decode`](Self::decode)
+    /// (same checks, same errors), but a backend that can may return YCbCr
+    /// planes, which skip the color conversions (see [`Yuv420`]).
+    fn decode_frame(&self, jpeg: &[u8], limits: &DecodeLimits) -> Result<DecodedFrame, CodecError> {
+        self.decode(jpeg, limits).map(DecodedFrame::from)
+    }
+    /// Encodes YCbCr planes as [`encode`](Self::encode) does RGB pixels;
+    /// by default through RGB.
+    fn encode_yuv420(&self, planes: &Yuv420, quality: u8) -> Result<Vec<u8>, CodecError> {
+        self.encode(&planes.to_rgb(), quality)
+    }
 }
 
 /// What every encoder checks first: a non-empty image within JPEG's 65535

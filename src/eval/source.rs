@@ -3,7 +3,7 @@
 
 use super::error::EvalError;
 use super::metrics::FaceTruthMap;
-use crate::codec::{DecodeLimits, Decoded, ImageFileError, decode_image, default_codec};
+use crate::codec::{DecodeLimits, Decoded, DecodedFrame, ImageFileError, decode_image, default_codec};
 use crate::masking::{FaceMapping, MarkerPreset};
 use crate::pipeline::step::decode_frame;
 use crate::sim::{FrameTruth, Scene, camera_jpeg, read_truth_jsonl};
@@ -22,7 +22,7 @@ pub struct EvalFrame {
     pub index: u32,
     /// The frame's file name (sim: as `respectful sim` would write it).
     pub name: String,
-    pub decoded: Decoded,
+    pub decoded: DecodedFrame,
     pub map: FaceTruthMap,
 }
 
@@ -59,7 +59,7 @@ impl<'a> SceneFrames<'a> {
                 decode_frame(default_codec(), &DecodeLimits::default(), &jpeg)
                     .map_err(|source| EvalError::Codec { index, source })?
             }
-            None => Decoded { image: f.image, source_components: 3 },
+            None => Decoded { image: f.image, source_components: 3 }.into(),
         };
         let map = FaceTruthMap::from_sim(&f.truth, &f.face_ids);
         Ok(EvalFrame { index, name: f.truth.frame, decoded, map })
@@ -125,7 +125,7 @@ impl Footage {
         self.truth[..n].iter().enumerate().map(move |(k, t)| {
             let decoded = read_frame(&self.dir.join(&t.frame), &limits)
                 .map_err(|source| EvalError::Frame { frame: t.frame.clone(), source })?;
-            let (width, height) = decoded.image.dimensions();
+            let (width, height) = decoded.pixels.dimensions();
             let size_err = |expected: String| EvalError::FrameSize { frame: t.frame.clone(), width, height, expected };
             if let (Some(tw), Some(th)) = (t.width, t.height) {
                 if (tw, th) != (width, height) {
@@ -150,12 +150,16 @@ impl Footage {
 
 /// A footage frame file (JPEG, decoded like a camera frame, or PNG),
 /// checked against `limits` before it is read.
-fn read_frame(path: &Path, limits: &DecodeLimits) -> Result<Decoded, ImageFileError> {
+fn read_frame(path: &Path, limits: &DecodeLimits) -> Result<DecodedFrame, ImageFileError> {
     let name = path.display().to_string();
     let io = |source| ImageFileError::Io { path: name.clone(), source };
     let codec = |source| ImageFileError::Codec { path: name.clone(), source };
     let len = std::fs::metadata(path).map_err(io)?.len();
     limits.check_encoded_len(usize::try_from(len).unwrap_or(usize::MAX)).map_err(codec)?;
     let bytes = std::fs::read(path).map_err(io)?;
-    decode_image(&bytes, limits).map_err(codec)
+    if bytes.starts_with(&[0xFF, 0xD8]) {
+        decode_frame(default_codec(), limits, &bytes).map_err(codec)
+    } else {
+        decode_image(&bytes, limits).map(DecodedFrame::from).map_err(codec)
+    }
 }

@@ -65,7 +65,7 @@ struct Fixed(fn(&RgbImage) -> Vec<Ellipse>);
 
 impl FaceLocator for Fixed {
     fn locate(&mut self, image: &RgbImage, _dt_s: Option<f32>) -> Located {
-        Located { faces: Faces::found_in(image, (self.0)(image)), ..Located::default() }
+        Located { faces: Faces::found_in(image.dimensions(), (self.0)(image)), ..Located::default() }
     }
     fn reset(&mut self) {}
 }

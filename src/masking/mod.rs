@@ -13,9 +13,9 @@ mod face;
 mod paint;
 
 pub use face::{FaceMapping, MarkerPreset};
-pub use paint::{ellipse_coverage, for_each_ellipse_span, paint_ellipses_mut};
+pub use paint::{ellipse_coverage, for_each_ellipse_span, paint_ellipses_mut, paint_ellipses_yuv420};
 
-use crate::codec::{CodecError, JpegCodec};
+use crate::codec::{CodecError, JpegCodec, Pixels};
 use crate::geometry::Ellipse;
 use bytes::Bytes;
 use image::{Rgb, RgbImage};
@@ -36,9 +36,9 @@ pub struct Faces {
 }
 
 impl Faces {
-    /// The faces found in `frame`.
-    pub(crate) fn found_in(frame: &RgbImage, ellipses: Vec<Ellipse>) -> Self {
-        Self { width: frame.width(), height: frame.height(), ellipses }
+    /// The faces found in a frame of `(width, height)` pixels.
+    pub(crate) fn found_in((width, height): (u32, u32), ellipses: Vec<Ellipse>) -> Self {
+        Self { width, height, ellipses }
     }
 
     pub fn ellipses(&self) -> &[Ellipse] {
@@ -62,23 +62,42 @@ pub struct FrameMismatch {
 /// Decoded pixels with every face ellipse painted in.
 #[derive(Debug, Clone)]
 pub struct MaskedImage {
-    image: RgbImage,
+    pixels: Pixels,
     ellipses: Vec<Ellipse>,
 }
 
 impl MaskedImage {
     /// Paints the `faces` found in `image` over it in `color`. This is the
     /// masker: the only constructor of `MaskedImage`.
-    pub fn paint(mut image: RgbImage, faces: &Faces, color: Rgb<u8>) -> Result<Self, FrameMismatch> {
-        if faces.frame_size() != image.dimensions() {
-            return Err(FrameMismatch { found: faces.frame_size(), frame: image.dimensions() });
-        }
-        paint_ellipses_mut(&mut image, &faces.ellipses, color);
-        Ok(Self { image, ellipses: faces.ellipses.clone() })
+    pub fn paint(image: RgbImage, faces: &Faces, color: Rgb<u8>) -> Result<Self, FrameMismatch> {
+        Self::paint_pixels(Pixels::Rgb(image), faces, color)
     }
 
-    pub fn image(&self) -> &RgbImage {
-        &self.image
+    /// [`paint`](Self::paint) for pixels in either form: RGB, or YCbCr
+    /// planes (painted by [`paint_ellipses_yuv420`]).
+    pub fn paint_pixels(mut pixels: Pixels, faces: &Faces, color: Rgb<u8>) -> Result<Self, FrameMismatch> {
+        if faces.frame_size() != pixels.dimensions() {
+            return Err(FrameMismatch { found: faces.frame_size(), frame: pixels.dimensions() });
+        }
+        match &mut pixels {
+            Pixels::Rgb(image) => paint_ellipses_mut(image, &faces.ellipses, color),
+            Pixels::Yuv420(planes) => paint_ellipses_yuv420(planes, &faces.ellipses, color),
+        }
+        Ok(Self { pixels, ellipses: faces.ellipses.clone() })
+    }
+
+    /// The painted pixels, as the step had them.
+    pub fn pixels(&self) -> &Pixels {
+        &self.pixels
+    }
+
+    /// The painted pixels in RGB (converted from planes).
+    pub fn to_rgb(&self) -> std::borrow::Cow<'_, RgbImage> {
+        self.pixels.to_rgb()
+    }
+
+    pub fn dimensions(&self) -> (u32, u32) {
+        self.pixels.dimensions()
     }
 
     /// The ellipses that were painted.
@@ -164,11 +183,15 @@ impl MaskedFrame {
         seq: u64,
         captured_at: Instant,
     ) -> Result<Self, CodecError> {
-        let jpeg = codec.encode(&masked.image, quality)?;
+        let jpeg = match &masked.pixels {
+            Pixels::Rgb(image) => codec.encode(image, quality)?,
+            Pixels::Yuv420(planes) => codec.encode_yuv420(planes, quality)?,
+        };
+        let (width, height) = masked.dimensions();
         Ok(Self {
             jpeg: Bytes::from(jpeg),
-            width: masked.image.width(),
-            height: masked.image.height(),
+            width,
+            height,
             seq,
             captured_at,
             content: FrameContent::Masked { ellipses: masked.ellipses.len() },
@@ -238,7 +261,7 @@ mod tests {
     #[test]
     fn masked_frame_is_a_clean_jpeg_of_the_painted_pixels() {
         let img = RgbImage::from_pixel(64, 48, Rgb([240, 240, 240]));
-        let faces = Faces::found_in(&img, vec![Ellipse::new(32.0, 24.0, 10.0, 10.0)]);
+        let faces = Faces::found_in(img.dimensions(), vec![Ellipse::new(32.0, 24.0, 10.0, 10.0)]);
         let masked = MaskedImage::paint(img, &faces, DEFAULT_MASK_COLOR).unwrap();
         let frame = MaskedFrame::encode(&masked, default_codec(), 85, 7, Instant::now()).unwrap();
         assert_eq!((frame.width(), frame.height(), frame.seq()), (64, 48, 7));
@@ -253,7 +276,7 @@ mod tests {
     #[test]
     fn faces_paint_only_the_frame_size_they_were_found_in() {
         let small = RgbImage::new(32, 24);
-        let faces = Faces::found_in(&small, vec![Ellipse::new(8.0, 8.0, 4.0, 4.0)]);
+        let faces = Faces::found_in(small.dimensions(), vec![Ellipse::new(8.0, 8.0, 4.0, 4.0)]);
         let err = MaskedImage::paint(RgbImage::new(64, 48), &faces, DEFAULT_MASK_COLOR).unwrap_err();
         assert_eq!(err, FrameMismatch { found: (32, 24), frame: (64, 48) });
         assert!(MaskedImage::paint(small, &faces, DEFAULT_MASK_COLOR).is_ok());

@@ -5,6 +5,7 @@
 //! rasterizer produces the coverage mask the evaluation uses, so "covered"
 //! means exactly "painted".
 
+use crate::codec::{Yuv420, rgb_to_ycbcr};
 use crate::geometry::Ellipse;
 use image::{Rgb, RgbImage};
 
@@ -58,6 +59,27 @@ pub fn paint_ellipses_mut(image: &mut RgbImage, ellipses: &[Ellipse], color: Rgb
     }
 }
 
+/// Paints every ellipse as a solid `color` into YCbCr planes: the luma of
+/// exactly the pixels [`paint_ellipses_mut`] paints, and the chroma of
+/// every 2x2 block that holds one of them (rounded outwards: a block half
+/// inside takes the mask's color whole, where an RGB paint would leave the
+/// encoder to average it with the face).
+pub fn paint_ellipses_yuv420(planes: &mut Yuv420, ellipses: &[Ellipse], color: Rgb<u8>) {
+    let (width, height) = planes.dimensions();
+    let [y, cb, cr] = rgb_to_ycbcr(color);
+    let (ys, cs) = (planes.luma_stride(), planes.chroma_stride());
+    let (y_plane, cb_plane, cr_plane) = planes.planes_mut();
+    for e in ellipses {
+        for_each_ellipse_span(e, width, height, |row, x0, x1| {
+            let (row, x0, x1) = (row as usize, x0 as usize, x1 as usize);
+            y_plane[row * ys + x0..row * ys + x1].fill(y);
+            let (c0, c1) = (row / 2 * cs + x0 / 2, row / 2 * cs + x1.div_ceil(2));
+            cb_plane[c0..c1].fill(cb);
+            cr_plane[c0..c1].fill(cr);
+        });
+    }
+}
+
 /// The pixels the ellipses cover, row-major, `true` = painted.
 pub fn ellipse_coverage(width: u32, height: u32, ellipses: &[Ellipse]) -> Vec<bool> {
     let mut mask = vec![false; width as usize * height as usize];
@@ -73,6 +95,40 @@ pub fn ellipse_coverage(width: u32, height: u32, ellipses: &[Ellipse]) -> Vec<bo
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The planes paint the same luma as the RGB paint, and the chroma of
+    /// every block that holds a painted pixel; nothing else.
+    #[test]
+    fn planes_are_painted_where_rgb_is_and_blocks_round_outwards() {
+        let img = RgbImage::from_fn(37, 23, |x, y| Rgb([(x * 7) as u8, (y * 11) as u8, 180]));
+        let es =
+            [Ellipse::new(10.3, 8.6, 6.2, 4.1), Ellipse::new(36.5, 22.5, 5.0, 3.0), Ellipse::new(20.0, 2.0, 0.4, 0.4)];
+        let color = Rgb([250, 10, 10]);
+        let mut planes = Yuv420::from_rgb(&img);
+        let before = planes.clone();
+        paint_ellipses_yuv420(&mut planes, &es, color);
+        let mask = ellipse_coverage(37, 23, &es);
+        let [my, mcb, mcr] = rgb_to_ycbcr(color);
+        let ((y0, cb0, cr0), (y1, cb1, cr1)) = (before.planes(), planes.planes());
+        let (ys, cs) = (planes.luma_stride(), planes.chroma_stride());
+        for v in 0..23 {
+            for u in 0..37 {
+                let painted = mask[v * 37 + u];
+                let want = if painted { my } else { y0[v * ys + u] };
+                assert_eq!(y1[v * ys + u], want, "luma ({u},{v})");
+            }
+        }
+        for cy in 0..12 {
+            for cx in 0..19 {
+                let block = [(0, 0), (1, 0), (0, 1), (1, 1)]
+                    .iter()
+                    .any(|&(dx, dy)| (2 * cx + dx < 37 && 2 * cy + dy < 23) && mask[(2 * cy + dy) * 37 + 2 * cx + dx]);
+                let i = cy * cs + cx;
+                let want = if block { (mcb, mcr) } else { (cb0[i], cr0[i]) };
+                assert_eq!((cb1[i], cr1[i]), want, "chroma ({cx},{cy})");
+            }
+        }
+    }
 
     #[test]
     fn every_pixel_whose_center_is_inside_is_painted() {

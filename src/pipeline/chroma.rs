@@ -6,6 +6,7 @@
 //! night-mode frames as 3-component JPEGs with flat chroma, so the decoded
 //! pixels are checked too, not only the JPEG's component count.
 
+use crate::codec::{Yuv420, ycbcr_to_rgb};
 use image::RgbImage;
 
 /// A sampled pixel counts as colored when its channels differ by more than this.
@@ -37,6 +38,28 @@ pub fn has_chroma(image: &RgbImage) -> bool {
     false
 }
 
+/// [`has_chroma`] for YCbCr planes: the same test on the color of every
+/// `SAMPLE_STEP`th chroma sample (at mid-gray luma, where no channel clips),
+/// each standing for its 2x2 block.
+pub fn has_chroma_yuv420(planes: &Yuv420) -> bool {
+    let (_, cb, cr) = planes.planes();
+    let samples = cb.len().div_ceil(SAMPLE_STEP);
+    if samples == 0 {
+        return false;
+    }
+    let needed = ((MIN_COLORED_FRACTION * samples as f32).ceil() as usize).max(1);
+    let mut colored = 0usize;
+    for (&b, &r) in cb.iter().step_by(SAMPLE_STEP).zip(cr.iter().step_by(SAMPLE_STEP)) {
+        let px = ycbcr_to_rgb(128, b, r);
+        let (lo, hi) = (px[0].min(px[1]).min(px[2]), px[0].max(px[1]).max(px[2]));
+        colored += usize::from(hi - lo > COLORED_SPREAD);
+        if colored >= needed {
+            return true;
+        }
+    }
+    false
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -57,5 +80,8 @@ mod tests {
         }
         assert!(has_chroma(&colored));
         assert!(!has_chroma(&RgbImage::new(0, 0)));
+        // The planes of each frame give the same verdict.
+        assert!(!has_chroma_yuv420(&Yuv420::from_rgb(&gray)));
+        assert!(has_chroma_yuv420(&Yuv420::from_rgb(&colored)));
     }
 }

@@ -8,6 +8,7 @@
 //! [`Located`] is always in the frame's own pixels.
 
 use super::{FaceLocator, Located};
+use crate::codec::Pixels;
 use crate::masking::{FaceMapping, Faces};
 use crate::params::{Params, linear_scale};
 use crate::tracking::{DEFAULT_DT_S, Tracker, TrackerError};
@@ -85,9 +86,43 @@ impl MarkerLocator {
 
 impl FaceLocator for MarkerLocator {
     fn locate(&mut self, image: &RgbImage, dt_s: Option<f32>) -> Located {
+        self.locate_pixels_at(Frame::Rgb(image), dt_s)
+    }
+
+    fn locate_pixels(&mut self, pixels: &Pixels, dt_s: Option<f32>) -> Located {
+        match pixels {
+            Pixels::Rgb(image) => self.locate_pixels_at(Frame::Rgb(image), dt_s),
+            Pixels::Yuv420(planes) => self.locate_pixels_at(Frame::Yuv420(planes), dt_s),
+        }
+    }
+
+    fn reset(&mut self) {
+        if let Some(t) = self.tracker.as_mut() {
+            t.reset();
+        }
+    }
+}
+
+/// A borrowed frame in either form.
+#[derive(Clone, Copy)]
+enum Frame<'a> {
+    Rgb(&'a RgbImage),
+    Yuv420(&'a crate::codec::Yuv420),
+}
+
+impl MarkerLocator {
+    fn locate_pixels_at(&mut self, frame: Frame<'_>, dt_s: Option<f32>) -> Located {
         let started = Instant::now();
-        let factor = self.factor_for(image.width(), image.height());
-        let working = self.shrinker.shrink(image, factor);
+        let size = match frame {
+            Frame::Rgb(image) => image.dimensions(),
+            Frame::Yuv420(planes) => planes.dimensions(),
+        };
+        let factor = self.factor_for(size.0, size.1);
+        // The working frame: shrunk from RGB, or made from the planes directly.
+        let working = match frame {
+            Frame::Rgb(image) => self.shrinker.shrink(image, factor),
+            Frame::Yuv420(planes) => self.shrinker.shrink_yuv420(planes, factor),
+        };
         let mut markers = self.detector.detect_into(working, &mut self.eta);
         let detected_at = Instant::now();
         let mut tracks = match self.tracker.as_mut() {
@@ -109,15 +144,9 @@ impl FaceLocator for MarkerLocator {
         Located {
             detections: markers.detections,
             tracks,
-            faces: Faces::found_in(image, ellipses),
+            faces: Faces::found_in(size, ellipses),
             detect: detected_at - started,
             track: tracked_at - detected_at,
-        }
-    }
-
-    fn reset(&mut self) {
-        if let Some(t) = self.tracker.as_mut() {
-            t.reset();
         }
     }
 }

@@ -33,6 +33,7 @@ pub use status::{CameraStatus, StatusSnapshot};
 pub use step::{Held, MaskStep, PaintReport, Reset, StageTimes, StepReport};
 pub use worker::{HOLD_LOG_INTERVAL, Outcome, Worker};
 
+use crate::codec::Pixels;
 use crate::masking::Faces;
 use crate::tracking::Track;
 use crate::vision::Detection;
@@ -46,6 +47,12 @@ pub trait FaceLocator: Send + std::fmt::Debug {
     /// The face ellipses for `image`. `dt_s` is the real time since the
     /// previous frame of the same connection and size, `None` after a reset.
     fn locate(&mut self, image: &RgbImage, dt_s: Option<f32>) -> Located;
+    /// [`locate`](Self::locate) for decoded pixels in either form; the
+    /// step calls this. By default the planes are converted to RGB; a
+    /// locator that works on a smaller copy can make it from the planes.
+    fn locate_pixels(&mut self, pixels: &Pixels, dt_s: Option<f32>) -> Located {
+        self.locate(&pixels.to_rgb(), dt_s)
+    }
     /// Forgets every marker (camera reconnected, frame size changed, or a
     /// previous call panicked).
     fn reset(&mut self);

@@ -45,7 +45,10 @@ impl FaceLocator for Recorder {
         }
         std::thread::sleep(self.work);
         self.log.lock().unwrap().push((self.camera, u64::from(image.width() - BASE_WIDTH_PX)));
-        Located { faces: Faces::found_in(image, vec![Ellipse::new(4.0, 4.0, 2.0, 2.0)]), ..Located::default() }
+        Located {
+            faces: Faces::found_in(image.dimensions(), vec![Ellipse::new(4.0, 4.0, 2.0, 2.0)]),
+            ..Located::default()
+        }
     }
     fn reset(&mut self) {}
 }

@@ -31,9 +31,9 @@
 //! driver.
 
 use super::LocatorSlot;
-use super::chroma::has_chroma;
+use super::chroma::{has_chroma, has_chroma_yuv420};
 use super::config::PipelineConfig;
-use crate::codec::{CodecError, DecodeLimits, Decoded, JpegCodec};
+use crate::codec::{CodecError, DecodeLimits, DecodedFrame, JpegCodec, Pixels};
 use crate::frame::Frame;
 use crate::masking::{HoldReason, MaskedFrame, MaskedImage};
 use image::Rgb;
@@ -131,8 +131,8 @@ pub fn frame_interval(fps: f32) -> Duration {
 /// Decodes a camera JPEG as the step does: the codec with `limits`.
 /// Shared with drivers that decode ahead (the evaluation decodes frames in
 /// parallel, then steps through them).
-pub fn decode_frame(codec: &dyn JpegCodec, limits: &DecodeLimits, jpeg: &[u8]) -> Result<Decoded, CodecError> {
-    codec.decode(jpeg, limits)
+pub fn decode_frame(codec: &dyn JpegCodec, limits: &DecodeLimits, jpeg: &[u8]) -> Result<DecodedFrame, CodecError> {
+    codec.decode_frame(jpeg, limits)
 }
 
 impl MaskStep {
@@ -188,7 +188,7 @@ impl MaskStep {
         let encoded = catch_unwind(AssertUnwindSafe(|| {
             MaskedFrame::encode(masked, self.codec, self.jpeg_quality, seq, captured_at)
         }));
-        let size = Some(masked.image().dimensions());
+        let size = Some(masked.dimensions());
         match encoded {
             Ok(Ok(f)) => Ok(f),
             Ok(Err(e)) => Err(Held::new(HoldReason::Encode, size, e.to_string())),
@@ -221,9 +221,15 @@ impl MaskStep {
     /// The step after the decode, for a frame decoded elsewhere (by
     /// [`decode_frame`], or an image file) that arrived at `captured_at`
     /// on `connection`.
-    pub fn paint_decoded(&mut self, decoded: Decoded, captured_at: Instant, connection: u64) -> PaintReport {
+    pub fn paint_decoded(
+        &mut self,
+        decoded: impl Into<DecodedFrame>,
+        captured_at: Instant,
+        connection: u64,
+    ) -> PaintReport {
+        let decoded: DecodedFrame = decoded.into();
         let mut times = StageTimes::default();
-        let size = decoded.image.dimensions();
+        let size = decoded.pixels.dimensions();
         self.state.decoded_size = Some(size);
         let held = |reason, detail: &str| PaintReport {
             outcome: Err(Held::new(reason, Some(size), detail)),
@@ -231,7 +237,11 @@ impl MaskStep {
             reset: None,
             times,
         };
-        if decoded.source_components < 3 || !has_chroma(&decoded.image) {
+        let chroma = match &decoded.pixels {
+            Pixels::Rgb(image) => has_chroma(image),
+            Pixels::Yuv420(planes) => has_chroma_yuv420(planes),
+        };
+        if decoded.source_components < 3 || !chroma {
             return held(HoldReason::NoChroma, "the frame has no color, so no marker can be seen in it");
         }
 
@@ -258,8 +268,8 @@ impl MaskStep {
         if reset.is_some() {
             locator.reset();
         }
-        let image = decoded.image;
-        let Ok(located) = catch_unwind(AssertUnwindSafe(|| locator.locate(&image, dt_s))) else {
+        let pixels = decoded.pixels;
+        let Ok(located) = catch_unwind(AssertUnwindSafe(|| locator.locate_pixels(&pixels, dt_s))) else {
             // The tracker may be half-updated: start it afresh.
             let _ = catch_unwind(AssertUnwindSafe(|| locator.reset()));
             self.state.connection = None;
@@ -270,7 +280,7 @@ impl MaskStep {
         times.track = located.track;
 
         let t = Instant::now();
-        let painted = MaskedImage::paint(image, &located.faces, self.mask_color);
+        let painted = MaskedImage::paint_pixels(pixels, &located.faces, self.mask_color);
         times.mask = t.elapsed();
         match painted {
             Ok(masked) => PaintReport { outcome: Ok(masked), located: Some(located), reset, times },
@@ -314,7 +324,10 @@ mod tests {
         fn locate(&mut self, image: &RgbImage, dt_s: Option<f32>) -> Located {
             self.calls.lock().unwrap().push((dt_s, std::mem::take(&mut self.reset_pending)));
             let found_in = if self.wrong_size { RgbImage::new(8, 8) } else { image.clone() };
-            Located { faces: Faces::found_in(&found_in, vec![Ellipse::new(8.0, 8.0, 4.0, 4.0)]), ..Located::default() }
+            Located {
+                faces: Faces::found_in(found_in.dimensions(), vec![Ellipse::new(8.0, 8.0, 4.0, 4.0)]),
+                ..Located::default()
+            }
         }
         fn reset(&mut self) {
             self.reset_pending = true;

@@ -27,7 +27,10 @@ impl FaceLocator for FixedLocator {
         if std::mem::take(&mut self.panic_next) {
             panic!("injected fault");
         }
-        Located { faces: Faces::found_in(image, vec![Ellipse::new(32.0, 24.0, 8.0, 8.0)]), ..Located::default() }
+        Located {
+            faces: Faces::found_in(image.dimensions(), vec![Ellipse::new(32.0, 24.0, 8.0, 8.0)]),
+            ..Located::default()
+        }
     }
     fn reset(&mut self) {
         *self.resets.lock().unwrap() += 1;

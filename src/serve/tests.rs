@@ -93,7 +93,7 @@ async fn start(opts: Opts) -> Server {
 /// A masked frame whose pixels encode `n` (so tests can tell frames apart).
 fn masked(n: u8, width: u32, height: u32) -> MaskedFrame {
     let img = RgbImage::from_fn(width, height, |x, y| Rgb([n, (x % 256) as u8, (y % 256) as u8]));
-    let faces = Faces::found_in(&img, vec![Ellipse::new(10.0, 10.0, 5.0, 5.0)]);
+    let faces = Faces::found_in(img.dimensions(), vec![Ellipse::new(10.0, 10.0, 5.0, 5.0)]);
     let m = MaskedImage::paint(img, &faces, DEFAULT_MASK_COLOR).unwrap();
     MaskedFrame::encode(&m, default_codec(), 90, n as u64, Instant::now()).unwrap()
 }
@@ -297,7 +297,7 @@ async fn slow_viewer_is_skipped_then_dropped_and_never_slows_a_fast_one() {
             let h = (x.wrapping_mul(2654435761) ^ y.wrapping_mul(40503) ^ n as u32) as u8;
             Rgb([n, h, h.wrapping_mul(7)])
         });
-        let faces = Faces::found_in(&img, Vec::new());
+        let faces = Faces::found_in(img.dimensions(), Vec::new());
         let m = MaskedImage::paint(img, &faces, DEFAULT_MASK_COLOR).unwrap();
         MaskedFrame::encode(&m, default_codec(), 95, n as u64, Instant::now()).unwrap()
     };
@@ -529,7 +529,7 @@ fn noisy(n: u8) -> MaskedFrame {
         let h = (x.wrapping_mul(2654435761) ^ y.wrapping_mul(40503) ^ n as u32) as u8;
         Rgb([n, h, h.wrapping_mul(7)])
     });
-    let faces = Faces::found_in(&img, Vec::new());
+    let faces = Faces::found_in(img.dimensions(), Vec::new());
     let m = MaskedImage::paint(img, &faces, DEFAULT_MASK_COLOR).unwrap();
     MaskedFrame::encode(&m, default_codec(), 95, n as u64, Instant::now()).unwrap()
 }

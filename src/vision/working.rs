@@ -31,6 +31,7 @@
 //! hold up to `s − 1` columns (or rows) of marker pixels that a full-size
 //! detection would have included. At `s = 1` the map is the identity.
 
+use crate::codec::{Yuv420, ycbcr_to_rgb};
 use crate::geometry::MarkerBox;
 use image::RgbImage;
 use rayon::prelude::*;
@@ -105,6 +106,118 @@ impl Shrinker {
         shrink_into(src, factor as usize, &mut self.out);
         &self.out
     }
+}
+
+impl Shrinker {
+    /// The working frame of YCbCr planes (see [`crate::codec::Yuv420`]),
+    /// without converting the full frame: each working pixel the color of
+    /// its block's mean luma and mean chroma. The conversion to RGB is
+    /// linear, so this is the block mean of the RGB decode that
+    /// [`shrink`](Self::shrink) would take (up to rounding, and clamping of
+    /// colors outside RGB's cube):
+    ///
+    /// * at factor 2 exactly so: the mean of libjpeg's upsampled chroma
+    ///   over a 2x2 block is the chroma plane smoothed by `[1 6 1] / 8`
+    ///   each way, which is what is computed;
+    /// * at larger factors the chroma of each pixel is taken as its 2x2
+    ///   block's sample (the upsampling's smoothing is a fraction of a
+    ///   pixel at each block edge, under an eighth of the block's weight);
+    /// * at factor 1 the frame is converted whole, upsampled as libjpeg does.
+    pub fn shrink_yuv420(&mut self, planes: &Yuv420, factor: u32) -> &RgbImage {
+        let factor = factor.min(MAX_DOWNSCALE);
+        if factor <= 1 {
+            planes.to_rgb_into(&mut self.out);
+            return &self.out;
+        }
+        let (w, h) = working_size(planes.width(), planes.height(), factor);
+        if self.out.dimensions() != (w, h) {
+            self.out = RgbImage::new(w, h);
+        }
+        shrink_yuv420_into(planes, factor as usize, &mut self.out);
+        &self.out
+    }
+}
+
+/// The block means of `planes` into `dst` (already of the working size).
+fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
+    let (width, height) = (planes.width() as usize, planes.height() as usize);
+    let out_width = dst.width() as usize;
+    if out_width == 0 || dst.height() == 0 {
+        return;
+    }
+    let (ys, cs) = (planes.luma_stride(), planes.chroma_stride());
+    let (y_plane, cb_plane, cr_plane) = planes.planes();
+    let dst_raw: &mut [u8] = dst.as_mut();
+    dst_raw.par_chunks_mut(out_width * 3).enumerate().for_each_init(
+        || (vec![0u16; width], vec![0u16; cs], vec![0u16; cs]),
+        |(col_y, col_cb, col_cr), (oy, out)| {
+            let rows = oy * s..((oy + 1) * s).min(height);
+            let row_count = rows.len();
+            if s == 2 {
+                // The common case (640x480): a working pixel is the mean of
+                // its (up to) four luma pixels and its chroma sample smoothed
+                // by [1 6 1] / 8 both ways (see above). Vertical sums are at
+                // most 8 * 255, horizontal ones 64 * 255: u16 holds both.
+                let ch = cb_plane.len() / cs;
+                // A last block row of one pixel row (odd height) only has the
+                // upper half's weights, 2:6 (from 3:1 over one row).
+                let up = oy.saturating_sub(1);
+                let down = if row_count == 2 { (oy + 1).min(ch - 1) } else { up };
+                for (plane, sum) in [(cb_plane, &mut *col_cb), (cr_plane, &mut *col_cr)] {
+                    let row = |r: usize| &plane[r * cs..][..cs];
+                    for (((s, &a), &b), &c) in sum.iter_mut().zip(row(up)).zip(row(oy)).zip(row(down)) {
+                        *s = u16::from(a) + 6 * u16::from(b) + u16::from(c);
+                    }
+                }
+                let chroma = |sum: &[u16], ox: usize| {
+                    let h = sum[ox.saturating_sub(1)] + 6 * sum[ox] + sum[(ox + 1).min(cs - 1)];
+                    ((h + 32) >> 6) as u8
+                };
+                let a = &y_plane[rows.start * ys..][..width];
+                let b = &y_plane[(rows.end - 1) * ys..][..width];
+                let whole = width / 2;
+                for (ox, px) in out[..3 * whole].chunks_exact_mut(3).enumerate() {
+                    let sum = u16::from(a[2 * ox])
+                        + u16::from(a[2 * ox + 1])
+                        + u16::from(b[2 * ox])
+                        + u16::from(b[2 * ox + 1]);
+                    // Two rows, or one row counted twice at an odd bottom edge.
+                    let luma = ((sum + 2) >> 2) as u8;
+                    px.copy_from_slice(&ycbcr_to_rgb(luma, chroma(col_cb, ox), chroma(col_cr, ox)));
+                }
+                if whole < out_width {
+                    // A last column of one pixel (odd width): 2:6 as above.
+                    let sum = u16::from(a[width - 1]) + u16::from(b[width - 1]);
+                    let last = |sum: &[u16]| ((2 * sum[whole.saturating_sub(1)] + 6 * sum[whole] + 32) >> 6) as u8;
+                    let px = &mut out[3 * whole..][..3];
+                    px.copy_from_slice(&ycbcr_to_rgb(((sum + 1) >> 1) as u8, last(col_cb), last(col_cr)));
+                }
+                return;
+            }
+            // Column sums over the block's rows (u16: at most 16 rows of 255),
+            // the chroma counted once per luma row it belongs to.
+            col_y.fill(0);
+            col_cb.fill(0);
+            col_cr.fill(0);
+            for r in rows {
+                col_y.iter_mut().zip(&y_plane[r * ys..][..width]).for_each(|(c, &v)| *c += u16::from(v));
+                col_cb.iter_mut().zip(&cb_plane[r / 2 * cs..][..cs]).for_each(|(c, &v)| *c += u16::from(v));
+                col_cr.iter_mut().zip(&cr_plane[r / 2 * cs..][..cs]).for_each(|(c, &v)| *c += u16::from(v));
+            }
+            let whole_recip = reciprocal_q16(row_count * s);
+            for (ox, px) in out.chunks_exact_mut(3).enumerate() {
+                let columns = ox * s..((ox + 1) * s).min(width);
+                let recip = if columns.len() == s { whole_recip } else { reciprocal_q16(row_count * columns.len()) };
+                let (mut y, mut cb, mut cr) = (0u32, 0u32, 0u32);
+                for x in columns {
+                    y += u32::from(col_y[x]);
+                    cb += u32::from(col_cb[x / 2]);
+                    cr += u32::from(col_cr[x / 2]);
+                }
+                px.copy_from_slice(&ycbcr_to_rgb(mean_byte(y, recip), mean_byte(cb, recip), mean_byte(cr, recip)));
+            }
+        },
+    );
 }
 
 /// The block means of `src` into `dst` (already of the working size).
@@ -298,6 +411,38 @@ mod tests {
         let out = shrinker.shrink(&white, 40).clone();
         assert_eq!(out.dimensions(), working_size(40, 40, MAX_DOWNSCALE));
         assert!(out.pixels().all(|p| p.0 == [255; 3]));
+    }
+
+    /// From planes, the working frame is the block mean of the RGB the
+    /// planes decode to (at factors 1 and 2 with libjpeg's upsampling, above
+    /// with each chroma sample repeated over its block), within the
+    /// rounding of the conversions.
+    #[test]
+    fn planes_shrink_to_the_block_means_of_their_rgb() {
+        let noisy = RgbImage::from_fn(37, 23, |x, y| {
+            let h = (x * 7919 + y * 104_729) ^ (x * y * 31);
+            // Inside RGB's cube after the round trip: no clamping to blur the check.
+            Rgb([40 + (h % 170) as u8, 40 + ((h / 7) % 170) as u8, 40 + ((h / 131) % 170) as u8])
+        });
+        let planes = Yuv420::from_rgb(&noisy);
+        let upsampled = planes.to_rgb();
+        let (y_plane, cb, cr) = planes.planes();
+        let repeated = RgbImage::from_fn(37, 23, |x, y| {
+            let (x, y) = (x as usize, y as usize);
+            let c = y / 2 * planes.chroma_stride() + x / 2;
+            Rgb(crate::codec::ycbcr_to_rgb(y_plane[y * planes.luma_stride() + x], cb[c], cr[c]))
+        });
+        for s in [1u32, 2, 3, 4, 5, 16] {
+            let rgb = if s <= 2 { &upsampled } else { &repeated };
+            let want = Shrinker::new().shrink(rgb, s).clone();
+            let got = Shrinker::new().shrink_yuv420(&planes, s).clone();
+            assert_eq!(got.dimensions(), want.dimensions());
+            for ((x, y, g), w) in got.enumerate_pixels().zip(want.pixels()) {
+                for c in 0..3 {
+                    assert!(g.0[c].abs_diff(w.0[c]) <= 2, "s {s} ({x}, {y}): {g:?} vs {w:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -117,10 +117,10 @@ fn the_hat_wearers_face_is_covered_and_nothing_else_changes() {
     assert!(face.len() > 3000);
     for &(x, y) in &face {
         assert!(covered[(y * scene::WIDTH + x) as usize], "face pixel ({x}, {y}) not covered by {ellipses:?}");
-        assert_eq!(masked.image().get_pixel(x, y), &DEFAULT_MASK_COLOR);
+        assert_eq!(masked.to_rgb().get_pixel(x, y), &DEFAULT_MASK_COLOR);
     }
     let mut changed_outside = 0;
-    for (i, (a, b)) in frame.pixels().zip(masked.image().pixels()).enumerate() {
+    for (i, (a, b)) in frame.pixels().zip(masked.to_rgb().pixels()).enumerate() {
         if !covered[i] && a != b {
             changed_outside += 1;
         }
@@ -159,7 +159,7 @@ fn a_frame_without_the_marker_gets_no_ellipse() {
     let located = static_locator().locate(&frame, None);
     assert!(located.faces.ellipses().is_empty());
     let masked = MaskedImage::paint(frame.clone(), &located.faces, DEFAULT_MASK_COLOR).unwrap();
-    assert_eq!(masked.image(), &frame);
+    assert_eq!(*masked.to_rgb(), frame);
 }
 
 #[test]

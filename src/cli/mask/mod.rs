@@ -304,7 +304,7 @@ impl Run {
                 Some(t) => println!("{name}: {} marker(s), {} track(s) -> {}", markers.len(), t.len(), path.display()),
                 None => println!("{name}: {} marker(s) -> {}", markers.len(), path.display()),
             }
-            let (width, height) = masked.image().dimensions();
+            let (width, height) = masked.dimensions();
             sink.write_record(&FrameRecord {
                 frame: &name,
                 index,

@@ -114,7 +114,7 @@ impl Sink {
             Some(frame) => {
                 std::fs::write(&path, frame.jpeg()).with_context(|| format!("writing {}", path.display()))?
             }
-            None => write_image_file(&path, masked.image())?,
+            None => write_image_file(&path, &masked.to_rgb())?,
         }
         Ok(path)
     }

@@ -111,10 +111,9 @@ pub fn variants() -> Vec<Variant> {
 fn turbo_variants(img: &RgbImage) -> Vec<Variant> {
     use respectful::codec::{JpegCodec, TurboCodec};
     let baseline = TurboCodec.encode(img, 80).unwrap();
-    let progressive = turbojpeg::Transformer::new()
-        .unwrap()
-        .transform_to_vec(&turbojpeg::Transform { progressive: true, ..Default::default() }, &baseline)
-        .unwrap();
+    let mut transform = turbojpeg::Transform::default();
+    transform.progressive = true;
+    let progressive = turbojpeg::Transformer::new().unwrap().transform_to_vec(&transform, &baseline).unwrap();
     vec![
         Variant { name: "libjpeg-turbo 4:2:0".into(), jpeg: baseline },
         Variant { name: "libjpeg-turbo progressive transform".into(), jpeg: progressive },

@@ -1,0 +1,305 @@
+//! Frames as YCbCr planes with 4:2:0 chroma: the form a JPEG holds them in.
+//!
+//! A camera JPEG is YCbCr with chroma subsampled 2x2 (4:2:0) and the served
+//! JPEG is too. Decoding to RGB upsamples the chroma and converts every
+//! pixel, and encoding converts back and averages the chroma again: at
+//! 640x480 that is about a quarter of the codec's time, spent on pixels the
+//! masker mostly leaves as they are. A backend that can (libjpeg-turbo)
+//! decodes to [`Yuv420`] planes instead; the face ellipses are painted into
+//! the planes ([`crate::masking`]), the detector reads its working-size
+//! image straight from them ([`crate::vision::working`]), and the encoder
+//! takes them as they are.
+//!
+//! Layout (TurboJPEG's, row alignment 1): the luma plane padded to even
+//! width and height, `2·cw x 2·ch` with `cw = ⌈w/2⌉`, `ch = ⌈h/2⌉`, then the
+//! Cb and Cr planes, `cw x ch` each. Chroma sample `(cx, cy)` belongs to the
+//! 2x2 luma block at `(2cx, 2cy)`. The padding column or row (odd sizes)
+//! is never shown.
+//!
+//! Colors are JFIF's full-range BT.601, in fixed point with 16 fractional
+//! bits, rounded to nearest.
+
+use image::{Rgb, RgbImage};
+use rayon::prelude::*;
+
+/// Fractional bits of the fixed-point conversions.
+const FRAC_BITS: u32 = 16;
+const HALF: i32 = 1 << (FRAC_BITS - 1);
+
+const fn fixed(x: f64) -> i32 {
+    (x * (1 << FRAC_BITS) as f64 + 0.5) as i32
+}
+
+// YCbCr -> RGB (JFIF).
+const CR_TO_R: i32 = fixed(1.402);
+const CB_TO_G: i32 = fixed(0.344_136);
+const CR_TO_G: i32 = fixed(0.714_136);
+const CB_TO_B: i32 = fixed(1.772);
+// RGB -> YCbCr (JFIF).
+const R_TO_Y: i32 = fixed(0.299);
+const G_TO_Y: i32 = fixed(0.587);
+const B_TO_Y: i32 = fixed(0.114);
+const R_TO_CB: i32 = fixed(0.168_736);
+const G_TO_CB: i32 = fixed(0.331_264);
+const B_TO_CB: i32 = fixed(0.5);
+const R_TO_CR: i32 = fixed(0.5);
+const G_TO_CR: i32 = fixed(0.418_688);
+const B_TO_CR: i32 = fixed(0.081_312);
+
+/// The RGB of one YCbCr sample (JFIF), clamped to `0..=255`.
+#[inline(always)]
+pub fn ycbcr_to_rgb(y: u8, cb: u8, cr: u8) -> [u8; 3] {
+    let y = (i32::from(y) << FRAC_BITS) + HALF;
+    let (cb, cr) = (i32::from(cb) - 128, i32::from(cr) - 128);
+    let clamp = |v: i32| (v >> FRAC_BITS).clamp(0, 255) as u8;
+    [clamp(y + CR_TO_R * cr), clamp(y - CB_TO_G * cb - CR_TO_G * cr), clamp(y + CB_TO_B * cb)]
+}
+
+/// The YCbCr of one RGB pixel (JFIF).
+#[inline(always)]
+pub fn rgb_to_ycbcr(rgb: Rgb<u8>) -> [u8; 3] {
+    let [r, g, b] = rgb.0.map(i32::from);
+    let clamp = |v: i32| (v >> FRAC_BITS).clamp(0, 255) as u8;
+    let offset = (128 << FRAC_BITS) + HALF;
+    [
+        clamp(R_TO_Y * r + G_TO_Y * g + B_TO_Y * b + HALF),
+        clamp(offset - R_TO_CB * r - G_TO_CB * g + B_TO_CB * b),
+        clamp(offset + R_TO_CR * r - G_TO_CR * g - B_TO_CR * b),
+    ]
+}
+
+/// A `width` x `height` frame as YCbCr planes with 4:2:0 chroma (see the
+/// module docs for the layout).
+#[derive(Clone, PartialEq, Eq)]
+pub struct Yuv420 {
+    width: u32,
+    height: u32,
+    /// Luma plane, then Cb, then Cr.
+    buf: Vec<u8>,
+}
+
+impl std::fmt::Debug for Yuv420 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Yuv420").field("width", &self.width).field("height", &self.height).finish_non_exhaustive()
+    }
+}
+
+impl Yuv420 {
+    /// Size of the chroma planes of a `width` x `height` frame.
+    pub fn chroma_size(width: u32, height: u32) -> (u32, u32) {
+        (width.div_ceil(2), height.div_ceil(2))
+    }
+
+    /// Bytes of the planes of a `width` x `height` frame.
+    pub fn buffer_len(width: u32, height: u32) -> usize {
+        let (cw, ch) = Self::chroma_size(width, height);
+        6 * cw as usize * ch as usize
+    }
+
+    /// Planes from a buffer in the module's layout; `None` for a wrong length
+    /// or an empty frame.
+    pub fn from_raw(width: u32, height: u32, buf: Vec<u8>) -> Option<Self> {
+        (width > 0 && height > 0 && buf.len() == Self::buffer_len(width, height)).then_some(Self { width, height, buf })
+    }
+
+    /// A frame of one color.
+    pub fn filled(width: u32, height: u32, color: Rgb<u8>) -> Self {
+        let [y, cb, cr] = rgb_to_ycbcr(color);
+        let (cw, ch) = Self::chroma_size(width, height);
+        let chroma = cw as usize * ch as usize;
+        let mut buf = vec![y; 4 * chroma];
+        buf.extend(std::iter::repeat_n(cb, chroma));
+        buf.extend(std::iter::repeat_n(cr, chroma));
+        Self { width, height, buf }
+    }
+
+    /// The planes of an RGB frame, each chroma sample the rounded mean of
+    /// its 2x2 block's (the padding repeats the last column and row), as
+    /// libjpeg-turbo's encoder computes them.
+    pub fn from_rgb(image: &RgbImage) -> Self {
+        let (width, height) = image.dimensions();
+        let (cw, ch) = Self::chroma_size(width, height);
+        let luma_w = 2 * cw as usize;
+        let mut out = Self::filled(width.max(1), height.max(1), Rgb([0, 0, 0]));
+        let (y_plane, cb_plane, cr_plane) = out.planes_mut();
+        let at = |x: usize, y: usize| {
+            let x = x.min(width as usize - 1) as u32;
+            let y = y.min(height as usize - 1) as u32;
+            rgb_to_ycbcr(*image.get_pixel(x, y))
+        };
+        for cy in 0..ch as usize {
+            for cx in 0..cw as usize {
+                let (mut cb, mut cr) = (0u32, 0u32);
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let (x, y) = (2 * cx + dx, 2 * cy + dy);
+                    let [l, b, r] = at(x, y);
+                    y_plane[y * luma_w + x] = l;
+                    cb += u32::from(b);
+                    cr += u32::from(r);
+                }
+                cb_plane[cy * cw as usize + cx] = ((cb + 2) / 4) as u8;
+                cr_plane[cy * cw as usize + cx] = ((cr + 2) / 4) as u8;
+            }
+        }
+        out
+    }
+
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    pub fn dimensions(&self) -> (u32, u32) {
+        (self.width, self.height)
+    }
+
+    /// Width of a luma row in the buffer (the frame's width, made even).
+    pub fn luma_stride(&self) -> usize {
+        2 * self.width.div_ceil(2) as usize
+    }
+
+    /// Width of a chroma row (and of the chroma planes).
+    pub fn chroma_stride(&self) -> usize {
+        self.width.div_ceil(2) as usize
+    }
+
+    /// The whole buffer, in the module's layout.
+    pub fn as_raw(&self) -> &[u8] {
+        &self.buf
+    }
+
+    /// The Y, Cb and Cr planes.
+    pub fn planes(&self) -> (&[u8], &[u8], &[u8]) {
+        let luma = self.luma_len();
+        let (y, chroma) = self.buf.split_at(luma);
+        let (cb, cr) = chroma.split_at(luma / 4);
+        (y, cb, cr)
+    }
+
+    /// The Y, Cb and Cr planes, to paint in.
+    pub fn planes_mut(&mut self) -> (&mut [u8], &mut [u8], &mut [u8]) {
+        let luma = self.luma_len();
+        let (y, chroma) = self.buf.split_at_mut(luma);
+        let (cb, cr) = chroma.split_at_mut(luma / 4);
+        (y, cb, cr)
+    }
+
+    fn luma_len(&self) -> usize {
+        self.buf.len() / 6 * 4
+    }
+
+    /// The frame in RGB (for drivers that write pixels out, and for
+    /// detection at full size).
+    pub fn to_rgb(&self) -> RgbImage {
+        let mut out = RgbImage::new(self.width, self.height);
+        self.to_rgb_into(&mut out);
+        out
+    }
+
+    /// [`to_rgb`](Self::to_rgb) into `out`, resized if needed. The chroma is
+    /// upsampled as libjpeg's decoder does by default ("fancy"
+    /// upsampling: each pixel 9:3:3:1 of its own and the three nearest
+    /// chroma samples, edges repeated), so a frame detected from planes
+    /// looks to the classifier as the RGB decode it was trained on.
+    pub fn to_rgb_into(&self, out: &mut RgbImage) {
+        if out.dimensions() != self.dimensions() {
+            *out = RgbImage::new(self.width, self.height);
+        }
+        let w = self.width as usize;
+        let (y_plane, cb_plane, cr_plane) = self.planes();
+        let (ys, cs) = (self.luma_stride(), self.chroma_stride());
+        let ch = self.buf.len() / 6 / cs;
+        let raw: &mut [u8] = out;
+        raw.par_chunks_mut(3 * w).enumerate().for_each_init(
+            || (vec![0u16; cs], vec![0u16; cs], vec![0u8; w], vec![0u8; w]),
+            |(sum_cb, sum_cr, up_cb, up_cr), (y, row)| {
+                // The chroma row of this pixel row and its nearer neighbour.
+                let cy = y / 2;
+                let near = if y % 2 == 0 { cy.saturating_sub(1) } else { (cy + 1).min(ch - 1) };
+                for (plane, sum, up) in [(cb_plane, &mut *sum_cb, &mut *up_cb), (cr_plane, &mut *sum_cr, &mut *up_cr)] {
+                    let (this, other) = (&plane[cy * cs..][..cs], &plane[near * cs..][..cs]);
+                    for ((s, &a), &b) in sum.iter_mut().zip(this).zip(other) {
+                        *s = 3 * u16::from(a) + u16::from(b);
+                    }
+                    for (x, u) in up.iter_mut().enumerate() {
+                        let c = x / 2;
+                        *u = if x % 2 == 0 {
+                            (3 * sum[c] + sum[c.saturating_sub(1)] + 8) >> 4
+                        } else {
+                            (3 * sum[c] + sum[(c + 1).min(cs - 1)] + 7) >> 4
+                        } as u8;
+                    }
+                }
+                let luma = &y_plane[y * ys..][..w];
+                for (((px, &l), &b), &r) in row.chunks_exact_mut(3).zip(luma).zip(up_cb.iter()).zip(up_cr.iter()) {
+                    px.copy_from_slice(&ycbcr_to_rgb(l, b, r));
+                }
+            },
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conversions_round_trip_within_a_step() {
+        for r in (0..=255).step_by(15) {
+            for g in (0..=255).step_by(17) {
+                for b in (0..=255).step_by(51) {
+                    let [y, cb, cr] = rgb_to_ycbcr(Rgb([r, g, b]));
+                    let back = ycbcr_to_rgb(y, cb, cr);
+                    for (a, c) in back.iter().zip([r, g, b]) {
+                        assert!(a.abs_diff(c) <= 2, "{:?} -> {y},{cb},{cr} -> {back:?}", [r, g, b]);
+                    }
+                }
+            }
+        }
+        assert_eq!(rgb_to_ycbcr(Rgb([128, 128, 128])), [128, 128, 128]);
+        assert_eq!(ycbcr_to_rgb(0, 128, 128), [0, 0, 0]);
+        assert_eq!(ycbcr_to_rgb(255, 128, 128), [255, 255, 255]);
+    }
+
+    /// The upsampled chroma follows a ramp smoothly (9:3:3:1 weights), not
+    /// in 2x2 steps, and repeats the edge samples.
+    #[test]
+    fn chroma_is_upsampled_as_libjpeg_does() {
+        let mut yuv = Yuv420::filled(8, 4, Rgb([128, 128, 128]));
+        let (_, cb, _) = yuv.planes_mut();
+        // Chroma columns 100, 120, 140, 160 on both chroma rows.
+        for (i, v) in cb.iter_mut().enumerate() {
+            *v = 100 + 20 * (i % 4) as u8;
+        }
+        let rgb = yuv.to_rgb();
+        // Blue carries Cb: B = Y + 1.772 (Cb - 128), so compare the Cb back out.
+        let cb_at = |x: u32| rgb_to_ycbcr(*rgb.get_pixel(x, 1))[1];
+        let got: Vec<u8> = (0..8).map(cb_at).collect();
+        let want = [100u8, 105, 115, 125, 135, 145, 155, 160];
+        for (g, w) in got.iter().zip(want) {
+            assert!(g.abs_diff(w) <= 2, "{got:?} vs {want:?}");
+        }
+    }
+
+    #[test]
+    fn planes_of_odd_sizes_keep_every_pixel() {
+        let img = RgbImage::from_fn(7, 5, |x, y| Rgb([(x * 30) as u8, (y * 50) as u8, 100]));
+        let yuv = Yuv420::from_rgb(&img);
+        assert_eq!(yuv.as_raw().len(), Yuv420::buffer_len(7, 5));
+        assert_eq!((yuv.luma_stride(), yuv.chroma_stride()), (8, 4));
+        let back = yuv.to_rgb();
+        assert_eq!(back.dimensions(), (7, 5));
+        // Flat chroma within blocks here, so only rounding is lost.
+        let flat = RgbImage::from_fn(7, 5, |_, _| Rgb([200, 40, 90]));
+        let back_flat = Yuv420::from_rgb(&flat).to_rgb();
+        for p in back_flat.pixels() {
+            assert!(p.0.iter().zip([200u8, 40, 90]).all(|(a, b)| a.abs_diff(b) <= 2), "{p:?}");
+        }
+        assert!(Yuv420::from_raw(7, 5, vec![0; 10]).is_none());
+        assert!(Yuv420::from_raw(0, 5, Vec::new()).is_none());
+        assert!(Yuv420::from_raw(7, 5, yuv.as_raw().to_vec()).is_some());
+    }
+}

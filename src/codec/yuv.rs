@@ -17,7 +17,8 @@
 //! is never shown.
 //!
 //! Colors are JFIF's full-range BT.601, in fixed point with 16 fractional
-//! bits, rounded to nearest.
+//! bits, rounded to nearest; YCbCr to RGB goes through libjpeg's own tables
+//! (`jdcolor.c`), so planes converted here match libjpeg's RGB decode.
 
 use image::{Rgb, RgbImage};
 use rayon::prelude::*;
@@ -30,11 +31,28 @@ const fn fixed(x: f64) -> i32 {
     (x * (1 << FRAC_BITS) as f64 + 0.5) as i32
 }
 
-// YCbCr -> RGB (JFIF).
-const CR_TO_R: i32 = fixed(1.402);
-const CB_TO_G: i32 = fixed(0.344_136);
-const CR_TO_G: i32 = fixed(0.714_136);
-const CB_TO_B: i32 = fixed(1.772);
+/// libjpeg's YCbCr -> RGB tables, indexed by the chroma byte: R = Y +
+/// `CR_R[cr]`, B = Y + `CB_B[cb]`, G = Y + ((`CB_G[cb]` + `CR_G[cr]`) >> 16).
+struct ToRgbTables {
+    cr_r: [i16; 256],
+    cb_b: [i16; 256],
+    cb_g: [i32; 256],
+    cr_g: [i32; 256],
+}
+
+static TO_RGB: ToRgbTables = {
+    let mut t = ToRgbTables { cr_r: [0; 256], cb_b: [0; 256], cb_g: [0; 256], cr_g: [0; 256] };
+    let mut i = 0;
+    while i < 256 {
+        let x = i as i32 - 128;
+        t.cr_r[i] = ((fixed(1.402) * x + HALF) >> FRAC_BITS) as i16;
+        t.cb_b[i] = ((fixed(1.772) * x + HALF) >> FRAC_BITS) as i16;
+        t.cb_g[i] = -fixed(0.344_14) * x;
+        t.cr_g[i] = -fixed(0.714_14) * x + HALF;
+        i += 1;
+    }
+    t
+};
 // RGB -> YCbCr (JFIF).
 const R_TO_Y: i32 = fixed(0.299);
 const G_TO_Y: i32 = fixed(0.587);
@@ -46,13 +64,18 @@ const R_TO_CR: i32 = fixed(0.5);
 const G_TO_CR: i32 = fixed(0.418_688);
 const B_TO_CR: i32 = fixed(0.081_312);
 
-/// The RGB of one YCbCr sample (JFIF), clamped to `0..=255`.
+/// The RGB of one YCbCr sample (JFIF), clamped to `0..=255`, exactly as
+/// libjpeg converts it.
 #[inline(always)]
 pub fn ycbcr_to_rgb(y: u8, cb: u8, cr: u8) -> [u8; 3] {
-    let y = (i32::from(y) << FRAC_BITS) + HALF;
-    let (cb, cr) = (i32::from(cb) - 128, i32::from(cr) - 128);
-    let clamp = |v: i32| (v >> FRAC_BITS).clamp(0, 255) as u8;
-    [clamp(y + CR_TO_R * cr), clamp(y - CB_TO_G * cb - CR_TO_G * cr), clamp(y + CB_TO_B * cb)]
+    let t = &TO_RGB;
+    let (y, cb, cr) = (i32::from(y), usize::from(cb), usize::from(cr));
+    let clamp = |v: i32| v.clamp(0, 255) as u8;
+    [
+        clamp(y + i32::from(t.cr_r[cr])),
+        clamp(y + ((t.cb_g[cb] + t.cr_g[cr]) >> FRAC_BITS)),
+        clamp(y + i32::from(t.cb_b[cb])),
+    ]
 }
 
 /// The YCbCr of one RGB pixel (JFIF).

@@ -148,49 +148,44 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
     let (ys, cs) = (planes.luma_stride(), planes.chroma_stride());
     let (y_plane, cb_plane, cr_plane) = planes.planes();
     let dst_raw: &mut [u8] = dst.as_mut();
+    let ch = cb_plane.len() / cs;
     dst_raw.par_chunks_mut(out_width * 3).enumerate().for_each_init(
-        || (vec![0u16; width], vec![0u16; cs], vec![0u16; cs]),
-        |(col_y, col_cb, col_cr), (oy, out)| {
+        || (vec![0u16; width], vec![0u16; cs], vec![0u16; cs], vec![0u8; 3 * cs]),
+        |(col_y, col_cb, col_cr, means), (oy, out)| {
             let rows = oy * s..((oy + 1) * s).min(height);
             let row_count = rows.len();
             if s == 2 {
                 // The common case (640x480): a working pixel is the mean of
                 // its (up to) four luma pixels and its chroma sample smoothed
-                // by [1 6 1] / 8 both ways (see above). Vertical sums are at
-                // most 8 * 255, horizontal ones 64 * 255: u16 holds both.
-                let ch = cb_plane.len() / cs;
+                // by [1 6 1] / 8 both ways (see above). In passes the
+                // compiler vectorizes: chroma down the rows, across them,
+                // luma means, then the conversion.
                 // A last block row of one pixel row (odd height) only has the
                 // upper half's weights, 2:6 (from 3:1 over one row).
                 let up = oy.saturating_sub(1);
                 let down = if row_count == 2 { (oy + 1).min(ch - 1) } else { up };
-                for (plane, sum) in [(cb_plane, &mut *col_cb), (cr_plane, &mut *col_cr)] {
+                let (y_means, rest) = means.split_at_mut(cs);
+                let (cb_means, cr_means) = rest.split_at_mut(cs);
+                for (plane, sum, smooth) in [(cb_plane, &mut *col_cb, &mut *cb_means), (cr_plane, &mut *col_cr, &mut *cr_means)] {
                     let row = |r: usize| &plane[r * cs..][..cs];
-                    for (((s, &a), &b), &c) in sum.iter_mut().zip(row(up)).zip(row(oy)).zip(row(down)) {
-                        *s = u16::from(a) + 6 * u16::from(b) + u16::from(c);
+                    // Vertical sums are at most 8 * 255, horizontal ones 64 * 255: u16 holds both.
+                    for (((v, &a), &b), &c) in sum.iter_mut().zip(row(up)).zip(row(oy)).zip(row(down)) {
+                        *v = u16::from(a) + 6 * u16::from(b) + u16::from(c);
                     }
+                    smooth_161(sum, width % 2 == 1, smooth);
                 }
-                let chroma = |sum: &[u16], ox: usize| {
-                    let h = sum[ox.saturating_sub(1)] + 6 * sum[ox] + sum[(ox + 1).min(cs - 1)];
-                    ((h + 32) >> 6) as u8
-                };
                 let a = &y_plane[rows.start * ys..][..width];
                 let b = &y_plane[(rows.end - 1) * ys..][..width];
                 let whole = width / 2;
-                for (ox, px) in out[..3 * whole].chunks_exact_mut(3).enumerate() {
-                    let sum = u16::from(a[2 * ox])
-                        + u16::from(a[2 * ox + 1])
-                        + u16::from(b[2 * ox])
-                        + u16::from(b[2 * ox + 1]);
-                    // Two rows, or one row counted twice at an odd bottom edge.
-                    let luma = ((sum + 2) >> 2) as u8;
-                    px.copy_from_slice(&ycbcr_to_rgb(luma, chroma(col_cb, ox), chroma(col_cr, ox)));
+                // Two rows, or one row counted twice at an odd bottom edge.
+                for ((m, a), b) in y_means.iter_mut().zip(a.chunks_exact(2)).zip(b.chunks_exact(2)) {
+                    *m = ((u16::from(a[0]) + u16::from(a[1]) + u16::from(b[0]) + u16::from(b[1]) + 2) >> 2) as u8;
                 }
                 if whole < out_width {
-                    // A last column of one pixel (odd width): 2:6 as above.
-                    let sum = u16::from(a[width - 1]) + u16::from(b[width - 1]);
-                    let last = |sum: &[u16]| ((2 * sum[whole.saturating_sub(1)] + 6 * sum[whole] + 32) >> 6) as u8;
-                    let px = &mut out[3 * whole..][..3];
-                    px.copy_from_slice(&ycbcr_to_rgb(((sum + 1) >> 1) as u8, last(col_cb), last(col_cr)));
+                    y_means[whole] = ((u16::from(a[width - 1]) + u16::from(b[width - 1]) + 1) >> 1) as u8;
+                }
+                for (((px, &l), &cb), &cr) in out.chunks_exact_mut(3).zip(y_means.iter()).zip(cb_means.iter()).zip(cr_means.iter()) {
+                    px.copy_from_slice(&ycbcr_to_rgb(l, cb, cr));
                 }
                 return;
             }
@@ -218,6 +213,24 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
             }
         },
     );
+}
+
+/// `sum` (vertical `[1 6 1]` sums of a chroma row) smoothed by `[1 6 1]`
+/// across, divided by 64 and rounded, into `out`; the edges repeat their
+/// sample, and a last column that covers one pixel (`odd_width`) weighs
+/// its neighbour 2:6.
+fn smooth_161(sum: &[u16], odd_width: bool, out: &mut [u8]) {
+    let n = sum.len();
+    let div = |h: u16| ((h + 32) >> 6) as u8;
+    if n == 1 {
+        out[0] = div(8 * sum[0]);
+        return;
+    }
+    out[0] = div(7 * sum[0] + sum[1]);
+    for (o, w) in out[1..n - 1].iter_mut().zip(sum.windows(3)) {
+        *o = div(w[0] + 6 * w[1] + w[2]);
+    }
+    out[n - 1] = if odd_width { div(2 * sum[n - 2] + 6 * sum[n - 1]) } else { div(sum[n - 2] + 7 * sum[n - 1]) };
 }
 
 /// The block means of `src` into `dst` (already of the working size).

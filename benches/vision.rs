@@ -7,7 +7,7 @@
 
 use image::{Rgb, RgbImage};
 use rand::{Rng, SeedableRng};
-use respectful::codec::{DecodeLimits, decode_jpeg, encode_jpeg};
+use respectful::codec::{DecodeLimits, Yuv420, decode_jpeg, encode_jpeg};
 use respectful::params::DetectorParams;
 use respectful::vision::components::ComponentFinder;
 use respectful::vision::samples::{Label, Sample};
@@ -166,6 +166,14 @@ fn main() {
     table.classify_into(&small_blurred, &mut small_eta);
     measure("working: shrink by 2", 61, &mut || {
         black_box(shrinker.shrink(black_box(&img), factor));
+    });
+    // From YCbCr planes (the libjpeg-turbo build's decode).
+    let planes = Yuv420::from_rgb(&img);
+    measure("working: from YCbCr planes, by 2", 61, &mut || {
+        black_box(shrinker.shrink_yuv420(black_box(&planes), factor));
+    });
+    measure("YCbCr planes to RGB, full size", 61, &mut || {
+        black_box(planes.to_rgb());
     });
     measure("working: blur", 61, &mut || small_blur.apply(black_box(&small), &mut small_blurred));
     measure("working: classify", 61, &mut || table.classify_into(black_box(&small_blurred), &mut small_eta));

@@ -289,8 +289,10 @@ mod tests {
             assert_eq!((planes.dimensions(), frame.source_components), ((75, 41), 3), "{what}");
             let rgb = TurboCodec.decode(&jpeg, &limits).unwrap().image;
             let diff = planes.to_rgb().as_raw().iter().zip(rgb.as_raw()).map(|(a, b)| a.abs_diff(*b)).max().unwrap();
-            // A smooth picture: only the chroma reconstruction differs.
-            assert!(diff <= 6, "{what}: planes differ from the RGB decode by {diff}");
+            // Upsampled and converted as libjpeg does: 4:2:0 to the bit (up
+            // to its SIMD rounding); 4:2:2 and 4:4:4 had their chroma averaged.
+            let max = if what == "4:2:0" { 1 } else { 6 };
+            assert!(diff <= max, "{what}: planes differ from the RGB decode by {diff}");
         }
         let jpeg = encode(SamplingFactor::R_4_1_1);
         assert!(matches!(TurboCodec.decode_frame(&jpeg, &limits).unwrap().pixels, Pixels::Rgb(_)));

@@ -17,7 +17,7 @@
 //! is never shown.
 //!
 //! Colors are JFIF's full-range BT.601, in fixed point with 16 fractional
-//! bits, rounded to nearest; YCbCr to RGB goes through libjpeg's own tables
+//! bits, rounded to nearest; YCbCr to RGB rounds as libjpeg's tables do
 //! (`jdcolor.c`), so planes converted here match libjpeg's RGB decode.
 
 use image::{Rgb, RgbImage};
@@ -31,28 +31,6 @@ const fn fixed(x: f64) -> i32 {
     (x * (1 << FRAC_BITS) as f64 + 0.5) as i32
 }
 
-/// libjpeg's YCbCr -> RGB tables, indexed by the chroma byte: R = Y +
-/// `CR_R[cr]`, B = Y + `CB_B[cb]`, G = Y + ((`CB_G[cb]` + `CR_G[cr]`) >> 16).
-struct ToRgbTables {
-    cr_r: [i16; 256],
-    cb_b: [i16; 256],
-    cb_g: [i32; 256],
-    cr_g: [i32; 256],
-}
-
-static TO_RGB: ToRgbTables = {
-    let mut t = ToRgbTables { cr_r: [0; 256], cb_b: [0; 256], cb_g: [0; 256], cr_g: [0; 256] };
-    let mut i = 0;
-    while i < 256 {
-        let x = i as i32 - 128;
-        t.cr_r[i] = ((fixed(1.402) * x + HALF) >> FRAC_BITS) as i16;
-        t.cb_b[i] = ((fixed(1.772) * x + HALF) >> FRAC_BITS) as i16;
-        t.cb_g[i] = -fixed(0.344_14) * x;
-        t.cr_g[i] = -fixed(0.714_14) * x + HALF;
-        i += 1;
-    }
-    t
-};
 // RGB -> YCbCr (JFIF).
 const R_TO_Y: i32 = fixed(0.299);
 const G_TO_Y: i32 = fixed(0.587);
@@ -65,17 +43,58 @@ const G_TO_CR: i32 = fixed(0.418_688);
 const B_TO_CR: i32 = fixed(0.081_312);
 
 /// The RGB of one YCbCr sample (JFIF), clamped to `0..=255`, exactly as
-/// libjpeg converts it.
+/// libjpeg converts it (its `jdcolor.c` tables hold these products).
 #[inline(always)]
 pub fn ycbcr_to_rgb(y: u8, cb: u8, cr: u8) -> [u8; 3] {
-    let t = &TO_RGB;
-    let (y, cb, cr) = (i32::from(y), usize::from(cb), usize::from(cr));
-    let clamp = |v: i32| v.clamp(0, 255) as u8;
-    [
-        clamp(y + i32::from(t.cr_r[cr])),
-        clamp(y + ((t.cb_g[cb] + t.cr_g[cr]) >> FRAC_BITS)),
-        clamp(y + i32::from(t.cb_b[cb])),
-    ]
+    let mut px = [0u8; 3];
+    ycbcr_row_to_rgb(&[y], &[cb], &[cr], &mut px);
+    px
+}
+
+/// [`ycbcr_to_rgb`] over a row: `y`, `cb` and `cr` are one sample per
+/// pixel of `rgb` (3 bytes each); the shortest decides the length.
+pub fn ycbcr_row_to_rgb(y: &[u8], cb: &[u8], cr: &[u8], rgb: &mut [u8]) {
+    // libjpeg's table entries, computed: the same values, and a loop the
+    // compiler vectorizes (table lookups are gathers it cannot).
+    for (((px, &l), &b), &r) in rgb.chunks_exact_mut(3).zip(y).zip(cb).zip(cr) {
+        let (l, b, r) = (i32::from(l), i32::from(b) - 128, i32::from(r) - 128);
+        let red = l + ((fixed(1.402) * r + HALF) >> FRAC_BITS);
+        let green = l + ((-fixed(0.344_14) * b - fixed(0.714_14) * r + HALF) >> FRAC_BITS);
+        let blue = l + ((fixed(1.772) * b + HALF) >> FRAC_BITS);
+        px[0] = red.clamp(0, 255) as u8;
+        px[1] = green.clamp(0, 255) as u8;
+        px[2] = blue.clamp(0, 255) as u8;
+    }
+}
+
+/// One chroma row upsampled as libjpeg does across (9:3:3:1 with the
+/// vertical pass already in `sum`, as `3·this + near` per sample): pixel
+/// `2c` weighs sample `c` 3:1 with `c − 1`, pixel `2c + 1` with `c + 1`,
+/// edges repeated; `out` has one byte per pixel.
+fn upsample_row(sum: &[u16], out: &mut [u8]) {
+    let n = sum.len();
+    let at = |c: usize| sum[c.min(n - 1)];
+    let (pairs, last) = out.split_at_mut(out.len() / 2 * 2);
+    if let Some(first) = pairs.chunks_exact_mut(2).next() {
+        first[0] = ((4 * sum[0] + 8) >> 4) as u8;
+        first[1] = ((3 * sum[0] + at(1) + 7) >> 4) as u8;
+    }
+    for (o, w) in pairs.chunks_exact_mut(2).skip(1).zip(sum.windows(3)) {
+        o[0] = ((3 * w[1] + w[0] + 8) >> 4) as u8;
+        o[1] = ((3 * w[1] + w[2] + 7) >> 4) as u8;
+    }
+    // The pairs' last (`windows` stops one short of the row's end).
+    let pair_count = pairs.len() / 2;
+    if pair_count >= 2 {
+        let c = pair_count - 1;
+        pairs[2 * c] = ((3 * sum[c] + sum[c - 1] + 8) >> 4) as u8;
+        pairs[2 * c + 1] = ((3 * sum[c] + at(c + 1) + 7) >> 4) as u8;
+    }
+    if let Some(o) = last.first_mut() {
+        // An odd last pixel: the left half of sample `c`.
+        let c = pair_count;
+        *o = ((3 * sum[c] + sum[c.saturating_sub(1)] + 8) >> 4) as u8;
+    }
 }
 
 /// The YCbCr of one RGB pixel (JFIF).
@@ -247,19 +266,9 @@ impl Yuv420 {
                     for ((s, &a), &b) in sum.iter_mut().zip(this).zip(other) {
                         *s = 3 * u16::from(a) + u16::from(b);
                     }
-                    for (x, u) in up.iter_mut().enumerate() {
-                        let c = x / 2;
-                        *u = if x % 2 == 0 {
-                            (3 * sum[c] + sum[c.saturating_sub(1)] + 8) >> 4
-                        } else {
-                            (3 * sum[c] + sum[(c + 1).min(cs - 1)] + 7) >> 4
-                        } as u8;
-                    }
+                    upsample_row(sum, up);
                 }
-                let luma = &y_plane[y * ys..][..w];
-                for (((px, &l), &b), &r) in row.chunks_exact_mut(3).zip(luma).zip(up_cb.iter()).zip(up_cr.iter()) {
-                    px.copy_from_slice(&ycbcr_to_rgb(l, b, r));
-                }
+                ycbcr_row_to_rgb(&y_plane[y * ys..][..w], up_cb, up_cr, row);
             },
         );
     }

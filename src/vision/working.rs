@@ -31,7 +31,7 @@
 //! hold up to `s − 1` columns (or rows) of marker pixels that a full-size
 //! detection would have included. At `s = 1` the map is the identity.
 
-use crate::codec::{Yuv420, ycbcr_to_rgb};
+use crate::codec::{Yuv420, ycbcr_row_to_rgb, ycbcr_to_rgb};
 use crate::geometry::MarkerBox;
 use image::RgbImage;
 use rayon::prelude::*;
@@ -166,7 +166,9 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
                 let down = if row_count == 2 { (oy + 1).min(ch - 1) } else { up };
                 let (y_means, rest) = means.split_at_mut(cs);
                 let (cb_means, cr_means) = rest.split_at_mut(cs);
-                for (plane, sum, smooth) in [(cb_plane, &mut *col_cb, &mut *cb_means), (cr_plane, &mut *col_cr, &mut *cr_means)] {
+                for (plane, sum, smooth) in
+                    [(cb_plane, &mut *col_cb, &mut *cb_means), (cr_plane, &mut *col_cr, &mut *cr_means)]
+                {
                     let row = |r: usize| &plane[r * cs..][..cs];
                     // Vertical sums are at most 8 * 255, horizontal ones 64 * 255: u16 holds both.
                     for (((v, &a), &b), &c) in sum.iter_mut().zip(row(up)).zip(row(oy)).zip(row(down)) {
@@ -184,9 +186,7 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
                 if whole < out_width {
                     y_means[whole] = ((u16::from(a[width - 1]) + u16::from(b[width - 1]) + 1) >> 1) as u8;
                 }
-                for (((px, &l), &cb), &cr) in out.chunks_exact_mut(3).zip(y_means.iter()).zip(cb_means.iter()).zip(cr_means.iter()) {
-                    px.copy_from_slice(&ycbcr_to_rgb(l, cb, cr));
-                }
+                ycbcr_row_to_rgb(y_means, cb_means, cr_means, out);
                 return;
             }
             // Column sums over the block's rows (u16: at most 16 rows of 255),

@@ -24,6 +24,14 @@ fn check(codec: &dyn JpegCodec, data: &[u8], validated: &Result<JpegSummary, Cod
         (Ok(_), Err(e)) => panic!("{} decoded a frame the validator rejects: {e}", codec.name()),
         (Err(_), _) => {}
     }
+    // The mask step's decode (YCbCr planes with libjpeg-turbo) likewise.
+    match (codec.decode_frame(data, &LIMITS), validated) {
+        (Ok(frame), Ok(summary)) => {
+            assert_eq!(frame.pixels.dimensions(), (summary.width_px, summary.height_px), "{}", codec.name());
+        }
+        (Ok(_), Err(e)) => panic!("{} decoded a frame for masking the validator rejects: {e}", codec.name()),
+        (Err(_), _) => {}
+    }
 }
 
 fuzz_target!(|data: &[u8]| {

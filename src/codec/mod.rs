@@ -13,7 +13,10 @@
 //! The JPEG codec sits behind the small [`JpegCodec`] trait; the pure-Rust
 //! [`ZuneCodec`] (zune-jpeg decode, jpeg-encoder encode) works anywhere
 //! with no system library. Built with the cargo feature `turbojpeg`,
-//! `TurboCodec` (libjpeg-turbo) is the default instead.
+//! `TurboCodec` (libjpeg-turbo) is the default instead, and camera frames
+//! take the YCbCr path: [`JpegCodec::decode_frame`] returns [`Yuv420`]
+//! planes, which the masker paints and [`JpegCodec::encode_yuv420`] encodes
+//! without an RGB conversion either way.
 
 mod image_file;
 mod mjpeg;

@@ -394,6 +394,32 @@ mod tests {
         assert!(report.located.is_none());
     }
 
+    /// With libjpeg-turbo the step works in YCbCr planes end to end; the
+    /// served frame has the face covered and the rest of the picture.
+    #[cfg(feature = "turbojpeg")]
+    #[test]
+    fn the_planar_path_serves_the_face_covered() {
+        use crate::codec::{Pixels, TurboCodec};
+        static TURBO: TurboCodec = TurboCodec;
+        let probe = Probe::default();
+        let slot: LocatorSlot = Arc::new(Mutex::new(Some(Box::new(probe) as Box<dyn FaceLocator>)));
+        let mut step = MaskStep::new(&TURBO, &PipelineConfig::default(), slot);
+        let img = RgbImage::from_fn(40, 30, |x, y| Rgb([200, (x * 5) as u8, (y * 7) as u8]));
+        let jpeg = Bytes::from(TURBO.encode(&img, 95).unwrap());
+        let frame = Frame { seq: 0, captured_at: Instant::now(), connection: 0, jpeg: jpeg.clone() };
+        assert!(matches!(TURBO.decode_frame(&jpeg, step.limits()).unwrap().pixels, Pixels::Yuv420(_)));
+        let PaintReport { outcome, .. } = step.paint(&frame);
+        assert!(matches!(outcome.unwrap().pixels(), Pixels::Yuv420(_)), "painted in the planes");
+        let served = step.step(&frame).outcome.unwrap();
+        let out = TURBO.decode(served.jpeg(), step.limits()).unwrap().image;
+        // The probe's ellipse at (8, 8), radius 4, in the default black.
+        for (x, y) in [(8, 8), (6, 9), (10, 7)] {
+            assert!(out.get_pixel(x, y).0.iter().all(|&c| c < 24), "({x}, {y}) is {:?}", out.get_pixel(x, y));
+        }
+        let far = out.get_pixel(30, 20).0;
+        assert!(far.iter().zip(img.get_pixel(30, 20).0).all(|(a, b)| a.abs_diff(b) < 16), "{far:?}");
+    }
+
     #[test]
     fn frame_intervals_are_whole_nanoseconds() {
         assert_eq!(frame_interval(10.0), Duration::from_millis(100));

@@ -31,7 +31,7 @@
 //! hold up to `s − 1` columns (or rows) of marker pixels that a full-size
 //! detection would have included. At `s = 1` the map is the identity.
 
-use crate::codec::{Yuv420, ycbcr_row_to_rgb, ycbcr_to_rgb};
+use crate::codec::{Yuv420, ycbcr_row_to_rgb};
 use crate::geometry::MarkerBox;
 use image::RgbImage;
 use rayon::prelude::*;
@@ -199,20 +199,26 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
                 col_cb.iter_mut().zip(&cb_plane[r / 2 * cs..][..cs]).for_each(|(c, &v)| *c += u16::from(v));
                 col_cr.iter_mut().zip(&cr_plane[r / 2 * cs..][..cs]).for_each(|(c, &v)| *c += u16::from(v));
             }
-            let whole_recip = reciprocal_q16(row_count * s);
-            for (ox, px) in out.chunks_exact_mut(3).enumerate() {
-                let columns = ox * s..((ox + 1) * s).min(width);
-                let recip = if columns.len() == s { whole_recip } else { reciprocal_q16(row_count * columns.len()) };
-                let (mut y, mut cb, mut cr) = (0u32, 0u32, 0u32);
-                for x in columns {
-                    y += u32::from(col_y[x]);
-                    cb += u32::from(col_cb[x / 2]);
-                    cr += u32::from(col_cr[x / 2]);
-                }
-                px.copy_from_slice(&ycbcr_to_rgb(mean_byte(y, recip), mean_byte(cb, recip), mean_byte(cr, recip)));
-            }
+            // Then each block's columns, per plane, and the row's conversion.
+            let (y_means, rest) = means.split_at_mut(cs);
+            let (cb_means, cr_means) = rest.split_at_mut(cs);
+            block_means(col_y.iter().copied(), s, width, row_count, &mut y_means[..out_width]);
+            block_means((0..width).map(|x| col_cb[x / 2]), s, width, row_count, &mut cb_means[..out_width]);
+            block_means((0..width).map(|x| col_cr[x / 2]), s, width, row_count, &mut cr_means[..out_width]);
+            ycbcr_row_to_rgb(y_means, cb_means, cr_means, out);
         },
     );
+}
+
+/// The means of `s`-column blocks of a row of `width` column sums over
+/// `rows` rows (the last block partial when `s` does not divide `width`).
+fn block_means(mut columns: impl Iterator<Item = u16>, s: usize, width: usize, rows: usize, out: &mut [u8]) {
+    let whole_recip = reciprocal_q16(rows * s);
+    for (ox, o) in out.iter_mut().enumerate() {
+        let n = s.min(width - ox * s);
+        let sum: u32 = columns.by_ref().take(n).map(u32::from).sum();
+        *o = mean_byte(sum, if n == s { whole_recip } else { reciprocal_q16(rows * n) });
+    }
 }
 
 /// `sum` (vertical `[1 6 1]` sums of a chroma row) smoothed by `[1 6 1]`

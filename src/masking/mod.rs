@@ -4,8 +4,9 @@
 //! [`MaskedFrame`], and a `MaskedFrame` can only be made here, either by
 //! encoding a [`MaskedImage`] (which itself can only be made by painting the
 //! face ellipses into decoded pixels) or as a [`privacy hold`] frame, which
-//! contains no camera pixel at all. Both constructors encode from bare RGB
-//! pixels, so no camera JPEG byte, header or metadata segment can ride along.
+//! contains no camera pixel at all. Both constructors encode from bare
+//! pixels (RGB, or the YCbCr planes of [`crate::codec::Yuv420`]), so no
+//! camera JPEG byte, header or metadata segment can ride along.
 //!
 //! [`privacy hold`]: MaskedFrame::privacy_hold
 

@@ -5,13 +5,15 @@
 //! is what the proxy serves.
 //!
 //! ```text
-//! camera JPEG ─decode (caps)─► Decoded ─chroma?─► tracker reset? ─t_i─► locate ─► Faces ─paint─► MaskedImage ─encode─► MaskedFrame
-//!                   │                    │                                 │ (detect + track)                 │
-//!                   └──── Held { reason, size } ◄───────────────────────────┴─────── (panics caught) ─────────┘
+//! camera JPEG ─decode (caps)─► DecodedFrame ─chroma?─► tracker reset? ─t_i─► locate ─► Faces ─paint─► MaskedImage ─encode─► MaskedFrame
+//!                   │                         │                                 │ (detect + track)                 │
+//!                   └──── Held { reason, size } ◄────────────────────────────────┴─────── (panics caught) ─────────┘
 //! ```
 //!
 //! * **Decode** with the camera's [`DecodeLimits`]; any error is a hold
-//!   (`decode`).
+//!   (`decode`). The frame stays in the form the codec gives: YCbCr planes
+//!   with libjpeg-turbo ([`crate::codec::Yuv420`]: located from, painted
+//!   and encoded without an RGB conversion), RGB with the pure-Rust codec.
 //! * **Chroma**: markers are found by color (paper 7.2); a grayscale or
 //!   infrared frame is a hold (`no_chroma`), since a face in it would be missed.
 //! * **Tracker reset** on a new connection (ingest counts them) or a new

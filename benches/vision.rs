@@ -172,6 +172,15 @@ fn main() {
     measure("working: from YCbCr planes, by 2", 61, &mut || {
         black_box(shrinker.shrink_yuv420(black_box(&planes), factor));
     });
+    let hd = RgbImage::from_fn(1280, 720, |x, y| *img.get_pixel(x % W, y % H));
+    let hd_planes = Yuv420::from_rgb(&hd);
+    let mut hd_shrinker = Shrinker::new();
+    measure("1280x720: shrink by 3", 31, &mut || {
+        black_box(hd_shrinker.shrink(black_box(&hd), 3));
+    });
+    measure("1280x720: from YCbCr planes, by 3", 31, &mut || {
+        black_box(hd_shrinker.shrink_yuv420(black_box(&hd_planes), 3));
+    });
     measure("YCbCr planes to RGB, full size", 61, &mut || {
         black_box(planes.to_rgb());
     });

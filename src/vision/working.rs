@@ -202,22 +202,53 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
             // Then each block's columns, per plane, and the row's conversion.
             let (y_means, rest) = means.split_at_mut(cs);
             let (cb_means, cr_means) = rest.split_at_mut(cs);
-            block_means(col_y.iter().copied(), s, width, row_count, &mut y_means[..out_width]);
-            block_means((0..width).map(|x| col_cb[x / 2]), s, width, row_count, &mut cb_means[..out_width]);
-            block_means((0..width).map(|x| col_cr[x / 2]), s, width, row_count, &mut cr_means[..out_width]);
+            block_means(col_y, s, row_count, &mut y_means[..out_width]);
+            // Chroma sums repeated per pixel (into the luma sums' buffer,
+            // now used), so the blocks sum as the luma does.
+            for (chroma, means) in [(&*col_cb, &mut *cb_means), (&*col_cr, &mut *cr_means)] {
+                let pairs = col_y.len() / 2;
+                for (pair, &v) in col_y.chunks_exact_mut(2).zip(chroma) {
+                    pair[0] = v;
+                    pair[1] = v;
+                }
+                if col_y.len() % 2 == 1 {
+                    col_y[2 * pairs] = chroma[pairs];
+                }
+                block_means(col_y, s, row_count, &mut means[..out_width]);
+            }
             ycbcr_row_to_rgb(y_means, cb_means, cr_means, out);
         },
     );
 }
 
-/// The means of `s`-column blocks of a row of `width` column sums over
-/// `rows` rows (the last block partial when `s` does not divide `width`).
-fn block_means(mut columns: impl Iterator<Item = u16>, s: usize, width: usize, rows: usize, out: &mut [u8]) {
-    let whole_recip = reciprocal_q16(rows * s);
-    for (ox, o) in out.iter_mut().enumerate() {
-        let n = s.min(width - ox * s);
-        let sum: u32 = columns.by_ref().take(n).map(u32::from).sum();
-        *o = mean_byte(sum, if n == s { whole_recip } else { reciprocal_q16(rows * n) });
+/// The means of the `s`-column blocks of a row of column sums over `rows`
+/// rows (the last block partial when `s` does not divide the row).
+fn block_means(columns: &[u16], s: usize, rows: usize, out: &mut [u8]) {
+    let recip = reciprocal_q16(rows * s);
+    let whole = columns.len() / s;
+    let (blocks, rest) = columns.split_at(whole * s);
+    // Fixed-size blocks for the common factors, which the compiler unrolls.
+    fn means<const S: usize>(blocks: &[u16], recip: u32, out: &mut [u8]) {
+        for (o, block) in out.iter_mut().zip(blocks.chunks_exact(S)) {
+            let mut sum = 0u32;
+            for &v in block {
+                sum += u32::from(v);
+            }
+            *o = mean_byte(sum, recip);
+        }
+    }
+    match s {
+        3 => means::<3>(blocks, recip, out),
+        4 => means::<4>(blocks, recip, out),
+        5 => means::<5>(blocks, recip, out),
+        _ => {
+            for (o, block) in out.iter_mut().zip(blocks.chunks_exact(s)) {
+                *o = mean_byte(block.iter().map(|&v| u32::from(v)).sum(), recip);
+            }
+        }
+    }
+    if let Some(o) = out.get_mut(whole).filter(|_| !rest.is_empty()) {
+        *o = mean_byte(rest.iter().map(|&v| u32::from(v)).sum(), reciprocal_q16(rows * rest.len()));
     }
 }
 

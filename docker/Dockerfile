@@ -9,7 +9,7 @@ FROM rust:1-slim-bookworm AS build
 # libjpeg-turbo: the image is built with the turbojpeg feature (about twice
 # as fast on JPEG decode and encode as the pure-Rust default), which builds
 # libjpeg-turbo 3 from source with CMake and NASM and links it statically.
-RUN apt-get update && apt-get install -y --no-install-recommends cmake nasm \
+RUN apt-get update && apt-get install -y --no-install-recommends cmake nasm make \
     && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY Cargo.toml Cargo.lock ./

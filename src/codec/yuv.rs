@@ -229,6 +229,28 @@ impl Yuv420 {
         (y, cb, cr)
     }
 
+    /// Overwrites the luma plane's padding column and row (odd sizes) with
+    /// copies of the last visible column and row. A decoder crops the
+    /// padding, but it is still encoded: left as the camera's decoder wrote
+    /// it, it would carry a column of unpainted camera pixels at the edge
+    /// into the served JPEG's coefficients. The masker calls this after
+    /// painting.
+    pub fn repeat_edges_into_padding(&mut self) {
+        let (w, h) = (self.width as usize, self.height as usize);
+        let stride = self.luma_stride();
+        let rows = self.luma_len() / stride;
+        let (y_plane, _, _) = self.planes_mut();
+        if w < stride {
+            for row in y_plane.chunks_exact_mut(stride) {
+                row[w] = row[w - 1];
+            }
+        }
+        if h < rows {
+            let (visible, padding) = y_plane.split_at_mut(h * stride);
+            padding[..stride].copy_from_slice(&visible[(h - 1) * stride..]);
+        }
+    }
+
     fn luma_len(&self) -> usize {
         self.buf.len() / 6 * 4
     }
@@ -331,6 +353,20 @@ mod tests {
             assert!(p.0.iter().zip([200u8, 40, 90]).all(|(a, b)| a.abs_diff(b) <= 2), "{p:?}");
         }
         assert!(Yuv420::from_raw(7, 5, vec![0; 10]).is_none());
+        // Padding from elsewhere (a camera's decoder) is replaced by the edges.
+        let mut padded = Yuv420::from_raw(7, 5, vec![9; Yuv420::buffer_len(7, 5)]).unwrap();
+        let (y, _, _) = padded.planes_mut();
+        for (i, v) in y.iter_mut().enumerate() {
+            let (x, row) = (i % 8, i / 8);
+            *v = if x < 7 && row < 5 { (10 * row + x) as u8 } else { 255 };
+        }
+        padded.repeat_edges_into_padding();
+        let (y, _, _) = padded.planes();
+        for row in 0..6 {
+            for x in 0..8 {
+                assert_eq!(y[row * 8 + x], (10 * row.min(4) + x.min(6)) as u8, "({x}, {row})");
+            }
+        }
         assert!(Yuv420::from_raw(0, 5, Vec::new()).is_none());
         assert!(Yuv420::from_raw(7, 5, yuv.as_raw().to_vec()).is_some());
     }

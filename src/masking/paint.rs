@@ -63,7 +63,9 @@ pub fn paint_ellipses_mut(image: &mut RgbImage, ellipses: &[Ellipse], color: Rgb
 /// exactly the pixels [`paint_ellipses_mut`] paints, and the chroma of
 /// every 2x2 block that holds one of them (rounded outwards: a block half
 /// inside takes the mask's color whole, where an RGB paint would leave the
-/// encoder to average it with the face).
+/// encoder to average it with the face). The luma padding of an odd-sized
+/// frame then repeats the painted edge ([`Yuv420::repeat_edges_into_padding`]),
+/// so no unpainted camera pixel rides along in it.
 pub fn paint_ellipses_yuv420(planes: &mut Yuv420, ellipses: &[Ellipse], color: Rgb<u8>) {
     let (width, height) = planes.dimensions();
     let [y, cb, cr] = rgb_to_ycbcr(color);
@@ -78,6 +80,7 @@ pub fn paint_ellipses_yuv420(planes: &mut Yuv420, ellipses: &[Ellipse], color: R
             cr_plane[c0..c1].fill(cr);
         });
     }
+    planes.repeat_edges_into_padding();
 }
 
 /// The pixels the ellipses cover, row-major, `true` = painted.
@@ -104,7 +107,15 @@ mod tests {
         let es =
             [Ellipse::new(10.3, 8.6, 6.2, 4.1), Ellipse::new(36.5, 22.5, 5.0, 3.0), Ellipse::new(20.0, 2.0, 0.4, 0.4)];
         let color = Rgb([250, 10, 10]);
-        let mut planes = Yuv420::from_rgb(&img);
+        // Planes as a camera decode leaves them: the padding column and row
+        // hold pixels of their own.
+        let mut raw = Yuv420::from_rgb(&img).as_raw().to_vec();
+        for (i, v) in raw[..38 * 24].iter_mut().enumerate() {
+            if i % 38 == 37 || i / 38 == 23 {
+                *v = 77;
+            }
+        }
+        let mut planes = Yuv420::from_raw(37, 23, raw).unwrap();
         let before = planes.clone();
         paint_ellipses_yuv420(&mut planes, &es, color);
         let mask = ellipse_coverage(37, 23, &es);
@@ -118,6 +129,16 @@ mod tests {
                 assert_eq!(y1[v * ys + u], want, "luma ({u},{v})");
             }
         }
+        // The padding repeats the painted edges: the ellipse at the corner
+        // reaches it, and nothing of the camera's padding is left.
+        for v in 0..24 {
+            for u in 0..38 {
+                if u == 37 || v == 23 {
+                    assert_eq!(y1[v * ys + u], y1[v.min(22) * ys + u.min(36)], "padding ({u},{v})");
+                }
+            }
+        }
+        assert_eq!(y1[23 * ys + 37], my, "the corner's padding is painted");
         for cy in 0..12 {
             for cx in 0..19 {
                 let block = [(0, 0), (1, 0), (0, 1), (1, 1)]

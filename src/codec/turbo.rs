@@ -163,7 +163,7 @@ fn decode_planes_or_rgb(
     let planes = if (sx, sy) == (2, 2) {
         Yuv420::from_raw(width, height, raw.pixels)
     } else {
-        Some(reduce_to_420(&raw.pixels, width as usize, height as usize, sx, sy))
+        reduce_to_420(&raw.pixels, width as usize, height as usize, sx, sy)
     }
     .ok_or_else(|| CodecError::CorruptJpeg("decoded planes have the wrong size".into()))?;
     Ok(DecodedFrame { pixels: Pixels::Yuv420(planes), source_components })
@@ -171,11 +171,15 @@ fn decode_planes_or_rgb(
 
 /// 4:2:0 planes from TurboJPEG planes (alignment 1) whose chroma is
 /// subsampled `sx` x `sy` (each 1 or 2): each chroma sample the rounded mean
-/// of the source samples under its 2x2 block, edges repeated.
-fn reduce_to_420(src: &[u8], width: usize, height: usize, sx: usize, sy: usize) -> Yuv420 {
+/// of the source samples under its 2x2 block, edges repeated. `None` if
+/// `src` is not that layout's size.
+fn reduce_to_420(src: &[u8], width: usize, height: usize, sx: usize, sy: usize) -> Option<Yuv420> {
     // TurboJPEG pads each plane to whole chroma samples.
     let (lw, lh) = (width.div_ceil(sx) * sx, height.div_ceil(sy) * sy);
     let (sw, sh) = (lw / sx, lh / sy);
+    if width == 0 || height == 0 || src.len() != lw * lh + 2 * sw * sh {
+        return None;
+    }
     let (luma, chroma) = src.split_at(lw * lh);
     let (cb_src, cr_src) = chroma.split_at(sw * sh);
     let mut out = Yuv420::filled(width as u32, height as u32, image::Rgb([0, 0, 0]));
@@ -197,7 +201,7 @@ fn reduce_to_420(src: &[u8], width: usize, height: usize, sx: usize, sy: usize) 
             }
         }
     }
-    out
+    Some(out)
 }
 
 /// Our layout is TurboJPEG's 4:2:0 at alignment 1; checked, not assumed
@@ -337,5 +341,8 @@ mod tests {
         }
         let small = DecodeLimits { max_width_px: 32, ..limits };
         assert!(matches!(TurboCodec.decode_frame(&jpeg, &small), Err(CodecError::TooLarge { .. })));
+        // Planes of another size than their layout's are refused, not read.
+        assert!(reduce_to_420(&[0; 5], 4, 4, 2, 1).is_none());
+        assert!(reduce_to_420(&[0; 4 * 4 + 2 * 2 * 4], 4, 4, 2, 1).is_some());
     }
 }

@@ -20,22 +20,8 @@ const SAMPLE_STEP: usize = 7;
 /// True when the frame has enough color for the marker classifier to work.
 pub fn has_chroma(image: &RgbImage) -> bool {
     let raw = image.as_raw();
-    let samples = (raw.len() / 3).div_ceil(SAMPLE_STEP);
-    if samples == 0 {
-        return false;
-    }
-    // The verdict is known as soon as enough colored samples are seen: a
-    // color frame stops after its first few rows.
-    let needed = ((MIN_COLORED_FRACTION * samples as f32).ceil() as usize).max(1);
-    let mut colored = 0usize;
-    for px in raw.chunks_exact(3).step_by(SAMPLE_STEP) {
-        let (lo, hi) = (px[0].min(px[1]).min(px[2]), px[0].max(px[1]).max(px[2]));
-        colored += usize::from(hi - lo > COLORED_SPREAD);
-        if colored >= needed {
-            return true;
-        }
-    }
-    false
+    let samples = raw.chunks_exact(3).step_by(SAMPLE_STEP).map(|px| [px[0], px[1], px[2]]);
+    enough_colored((raw.len() / 3).div_ceil(SAMPLE_STEP), samples)
 }
 
 /// [`has_chroma`] for YCbCr planes: the same test on the color of every
@@ -43,14 +29,20 @@ pub fn has_chroma(image: &RgbImage) -> bool {
 /// each standing for its 2x2 block.
 pub fn has_chroma_yuv420(planes: &Yuv420) -> bool {
     let (_, cb, cr) = planes.planes();
-    let samples = cb.len().div_ceil(SAMPLE_STEP);
-    if samples == 0 {
+    let samples = cb.iter().step_by(SAMPLE_STEP).zip(cr.iter().step_by(SAMPLE_STEP));
+    enough_colored(cb.len().div_ceil(SAMPLE_STEP), samples.map(|(&b, &r)| ycbcr_to_rgb(128, b, r)))
+}
+
+/// Whether at least [`MIN_COLORED_FRACTION`] of `count` sampled colors
+/// are colored. The verdict is known as soon as enough colored samples are
+/// seen: a color frame stops after its first few rows.
+fn enough_colored(count: usize, samples: impl Iterator<Item = [u8; 3]>) -> bool {
+    if count == 0 {
         return false;
     }
-    let needed = ((MIN_COLORED_FRACTION * samples as f32).ceil() as usize).max(1);
+    let needed = ((MIN_COLORED_FRACTION * count as f32).ceil() as usize).max(1);
     let mut colored = 0usize;
-    for (&b, &r) in cb.iter().step_by(SAMPLE_STEP).zip(cr.iter().step_by(SAMPLE_STEP)) {
-        let px = ycbcr_to_rgb(128, b, r);
+    for px in samples {
         let (lo, hi) = (px[0].min(px[1]).min(px[2]), px[0].max(px[1]).max(px[2]));
         colored += usize::from(hi - lo > COLORED_SPREAD);
         if colored >= needed {

@@ -168,12 +168,12 @@ fn main() {
         black_box(shrinker.shrink(black_box(&img), factor));
     });
     // From YCbCr planes (the libjpeg-turbo build's decode).
-    let planes = Yuv420::from_rgb(&img);
+    let planes = Yuv420::from_rgb(&img).expect("non-empty");
     measure("working: from YCbCr planes, by 2", 61, &mut || {
         black_box(shrinker.shrink_yuv420(black_box(&planes), factor));
     });
     let hd = RgbImage::from_fn(1280, 720, |x, y| *img.get_pixel(x % W, y % H));
-    let hd_planes = Yuv420::from_rgb(&hd);
+    let hd_planes = Yuv420::from_rgb(&hd).expect("non-empty");
     let mut hd_shrinker = Shrinker::new();
     measure("1280x720: shrink by 3", 31, &mut || {
         black_box(hd_shrinker.shrink(black_box(&hd), 3));

@@ -157,12 +157,15 @@ impl Yuv420 {
 
     /// The planes of an RGB frame, each chroma sample the rounded mean of
     /// its 2x2 block's (the padding repeats the last column and row), as
-    /// libjpeg-turbo's encoder computes them.
-    pub fn from_rgb(image: &RgbImage) -> Self {
+    /// libjpeg-turbo's encoder computes them. `None` for an empty image.
+    pub fn from_rgb(image: &RgbImage) -> Option<Self> {
         let (width, height) = image.dimensions();
+        if width == 0 || height == 0 {
+            return None;
+        }
         let (cw, ch) = Self::chroma_size(width, height);
         let luma_w = 2 * cw as usize;
-        let mut out = Self::filled(width.max(1), height.max(1), Rgb([0, 0, 0]));
+        let mut out = Self::filled(width, height, Rgb([0, 0, 0]));
         let (y_plane, cb_plane, cr_plane) = out.planes_mut();
         let at = |x: usize, y: usize| {
             let x = x.min(width as usize - 1) as u32;
@@ -183,7 +186,7 @@ impl Yuv420 {
                 cr_plane[cy * cw as usize + cx] = ((cr + 2) / 4) as u8;
             }
         }
-        out
+        Some(out)
     }
 
     pub fn width(&self) -> u32 {
@@ -341,14 +344,14 @@ mod tests {
     #[test]
     fn planes_of_odd_sizes_keep_every_pixel() {
         let img = RgbImage::from_fn(7, 5, |x, y| Rgb([(x * 30) as u8, (y * 50) as u8, 100]));
-        let yuv = Yuv420::from_rgb(&img);
+        let yuv = Yuv420::from_rgb(&img).unwrap();
         assert_eq!(yuv.as_raw().len(), Yuv420::buffer_len(7, 5));
         assert_eq!((yuv.luma_stride(), yuv.chroma_stride()), (8, 4));
         let back = yuv.to_rgb();
         assert_eq!(back.dimensions(), (7, 5));
         // Flat chroma within blocks here, so only rounding is lost.
         let flat = RgbImage::from_fn(7, 5, |_, _| Rgb([200, 40, 90]));
-        let back_flat = Yuv420::from_rgb(&flat).to_rgb();
+        let back_flat = Yuv420::from_rgb(&flat).unwrap().to_rgb();
         for p in back_flat.pixels() {
             assert!(p.0.iter().zip([200u8, 40, 90]).all(|(a, b)| a.abs_diff(b) <= 2), "{p:?}");
         }
@@ -368,6 +371,7 @@ mod tests {
             }
         }
         assert!(Yuv420::from_raw(0, 5, Vec::new()).is_none());
+        assert!(Yuv420::from_rgb(&RgbImage::new(0, 5)).is_none());
         assert!(Yuv420::from_raw(7, 5, yuv.as_raw().to_vec()).is_some());
     }
 }

@@ -109,7 +109,7 @@ mod tests {
         let color = Rgb([250, 10, 10]);
         // Planes as a camera decode leaves them: the padding column and row
         // hold pixels of their own.
-        let mut raw = Yuv420::from_rgb(&img).as_raw().to_vec();
+        let mut raw = Yuv420::from_rgb(&img).unwrap().as_raw().to_vec();
         for (i, v) in raw[..38 * 24].iter_mut().enumerate() {
             if i % 38 == 37 || i / 38 == 23 {
                 *v = 77;

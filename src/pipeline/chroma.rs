@@ -73,7 +73,7 @@ mod tests {
         assert!(has_chroma(&colored));
         assert!(!has_chroma(&RgbImage::new(0, 0)));
         // The planes of each frame give the same verdict.
-        assert!(!has_chroma_yuv420(&Yuv420::from_rgb(&gray)));
-        assert!(has_chroma_yuv420(&Yuv420::from_rgb(&colored)));
+        assert!(!has_chroma_yuv420(&Yuv420::from_rgb(&gray).unwrap()));
+        assert!(has_chroma_yuv420(&Yuv420::from_rgb(&colored).unwrap()));
     }
 }

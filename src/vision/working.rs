@@ -474,7 +474,7 @@ mod tests {
             // Inside RGB's cube after the round trip: no clamping to blur the check.
             Rgb([40 + (h % 170) as u8, 40 + ((h / 7) % 170) as u8, 40 + ((h / 131) % 170) as u8])
         });
-        let planes = Yuv420::from_rgb(&noisy);
+        let planes = Yuv420::from_rgb(&noisy).unwrap();
         let upsampled = planes.to_rgb();
         let (y_plane, cb, cr) = planes.planes();
         let repeated = RgbImage::from_fn(37, 23, |x, y| {

@@ -12,12 +12,15 @@
 //! A held box is dropped early when a filter born after it (from a
 //! detection, 9.2.4) overlaps it by an IOM above γ₁: that is the marker
 //! found again, and its live box replaces the held one instead of doubling
-//! it. Older filters do not release a hold: when entanglement removes a
+//! it. That filter takes over the deleted one's size memory (see
+//! [`super::size_memory`]), so a new filter on part of a marker still
+//! covers the whole face. Older filters do not release a hold: when entanglement removes a
 //! filter during a crossing, the survivor is older, and the held box keeps
 //! covering the second face while the survivor's box grows to cover both.
 //!
 //! [`TrackerParams::hold_ms`]: crate::params::TrackerParams::hold_ms
 
+use super::size_memory::SizeMemory;
 use crate::geometry::MarkerBox;
 
 /// Most held boxes at once; past it the oldest goes. Only a pathological
@@ -25,7 +28,7 @@ use crate::geometry::MarkerBox;
 pub const MAX_HELD_BOXES: usize = 256;
 
 /// The last box of a deleted filter, still covering its face.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub(crate) struct HeldBox {
     /// The deleted filter's track id.
     pub id: u64,
@@ -41,6 +44,8 @@ pub(crate) struct HeldBox {
     pub velocity_px_per_s: (f32, f32),
     /// Filters with an id at least this were born after the hold began.
     pub newer_ids_from: u64,
+    /// The deleted filter's size memory, for the filter that replaces it.
+    pub sizes: SizeMemory,
 }
 
 impl HeldBox {
@@ -81,19 +86,25 @@ impl Holds {
     /// Drops the boxes held for `hold_s` or longer at clock `now_s`
     /// (so `hold_s = 0` keeps none), and those that a newer live filter
     /// overlaps by an IOM above `release_iom`. `live` yields `(id, box)`.
+    /// Returns, for each box replaced, the id of the filter that replaced
+    /// it and the deleted filter's size memory, which that filter absorbs.
     pub fn retain_active<'a>(
         &mut self,
         now_s: f64,
         hold_s: f64,
         release_iom: f32,
         live: impl Iterator<Item = (u64, &'a MarkerBox)> + Clone,
-    ) {
-        self.boxes.retain(|h| {
-            let fresh = now_s - h.since_s < hold_s;
+    ) -> Vec<(u64, SizeMemory)> {
+        let mut handovers = Vec::new();
+        self.boxes.retain_mut(|h| {
             let here = h.box_at(now_s);
-            let replaced = live.clone().any(|(id, b)| id >= h.newer_ids_from && here.iom(b) > release_iom);
-            fresh && !replaced
+            let by = live.clone().find(|&(id, b)| id >= h.newer_ids_from && here.iom(b) > release_iom);
+            if let Some((id, _)) = by {
+                handovers.push((id, std::mem::take(&mut h.sizes)));
+            }
+            now_s - h.since_s < hold_s && by.is_none()
         });
+        handovers
     }
 }
 
@@ -103,7 +114,16 @@ mod tests {
 
     fn held(id: u64, x: f32, since_s: f64, newer_ids_from: u64) -> HeldBox {
         let bbox = MarkerBox::new(x, 50.0, 40.0, 20.0);
-        HeldBox { id, bbox, confidence: 0.9, since_s, seen_s: since_s, velocity_px_per_s: (0.0, 0.0), newer_ids_from }
+        HeldBox {
+            id,
+            bbox,
+            confidence: 0.9,
+            since_s,
+            seen_s: since_s,
+            velocity_px_per_s: (0.0, 0.0),
+            newer_ids_from,
+            sizes: SizeMemory::default(),
+        }
     }
 
     #[test]
@@ -148,8 +168,12 @@ mod tests {
         let far = [(6u64, MarkerBox::new(300.0, 50.0, 40.0, 20.0))];
         holds.retain_active(0.1, 0.5, 0.2, far.iter().map(|(i, b)| (*i, b)));
         assert_eq!(holds.iter().count(), 1, "a newer filter elsewhere does not release it");
-        let found = [(5u64, MarkerBox::new(58.0, 52.0, 40.0, 20.0))];
-        holds.retain_active(0.1, 0.5, 0.2, found.iter().map(|(i, b)| (*i, b)));
+        let mut sizes = SizeMemory::default();
+        sizes.record(0.0, &MarkerBox::new(50.0, 50.0, 64.0, 28.0), 3.0);
+        holds.boxes[0].sizes = sizes.clone();
+        let found = [(4u64, MarkerBox::new(300.0, 50.0, 40.0, 20.0)), (5u64, MarkerBox::new(58.0, 52.0, 40.0, 20.0))];
+        let handovers = holds.retain_active(0.1, 0.5, 0.2, found.iter().map(|(i, b)| (*i, b)));
         assert_eq!(holds.iter().count(), 0);
+        assert_eq!(handovers, vec![(5, sizes)], "the filter that found the marker takes its sizes");
     }
 }

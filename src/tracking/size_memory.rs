@@ -16,6 +16,14 @@
 //! by the missing amount *on both sides*, and the cover holds whichever
 //! side the marker lost; the uncertainty only ever grows it. A box as large
 //! as remembered, or nearly, is unchanged.
+//!
+//! The memory belongs to the marker, not to one filter. When a filter is
+//! deleted (it died, or a filter on the same marker was older) while
+//! another filter follows the same marker, or a newer filter takes over its
+//! held box, the survivor [absorbs](SizeMemory::absorb) its sizes. Without
+//! that, a marker walking behind a pillar is followed by a filter born on
+//! the part that comes out first, which never saw the whole marker: once
+//! the first filter's hold runs out, its cover is the visible part only.
 
 use crate::geometry::MarkerBox;
 use std::collections::VecDeque;
@@ -63,6 +71,34 @@ impl SizeMemory {
         ))
     }
 
+    /// Takes in `other`'s sizes (a deleted filter's, on the same marker),
+    /// keeping time order; samples both hold are kept once, so absorbing
+    /// the same memory twice changes nothing. They expire as they would
+    /// have in `other`.
+    pub fn absorb(&mut self, other: &SizeMemory) {
+        if other.samples.is_empty() {
+            return;
+        }
+        let mine = std::mem::take(&mut self.samples);
+        let (mut a, mut b) = (mine.into_iter().peekable(), other.samples.iter().copied().peekable());
+        loop {
+            let next = match (a.peek(), b.peek()) {
+                (Some(x), Some(y)) if x == y => {
+                    b.next();
+                    a.next()
+                }
+                (Some(x), Some(y)) if x.0 <= y.0 => a.next(),
+                (Some(_), Some(_)) | (None, Some(_)) => b.next(),
+                (Some(_), None) => a.next(),
+                (None, None) => break,
+            };
+            self.samples.extend(next);
+        }
+        while self.samples.len() > MAX_SIZE_SAMPLES {
+            self.samples.pop_front();
+        }
+    }
+
     /// `b` grown on both sides of each axis by what it lacks of the
     /// remembered size (width `2·w_mem − w` when `w < (1 − tolerance)·w_mem`),
     /// same center.
@@ -105,6 +141,42 @@ mod tests {
         // Bad boxes are not remembered.
         m.record(2.7, &MarkerBox::new(0.0, 0.0, f32::NAN, 1.0), 1.5);
         assert_eq!(m.remembered(), Some((32.0, 28.0)));
+    }
+
+    #[test]
+    fn an_absorbed_memory_counts_and_expires_with_its_own_times() {
+        let (window, hat) = (1.5, |w: f32| MarkerBox::new(100.0, 100.0, w, 28.0));
+        // The deleted filter saw the whole hat until 0.7 s, then less of it.
+        let mut dead = SizeMemory::default();
+        for k in 0..8 {
+            dead.record(k as f64 * 0.1, &hat(64.0), window);
+        }
+        dead.record(0.8, &hat(20.0), window);
+        // The survivor was born on a part that came out from behind a pillar.
+        let mut live = SizeMemory::default();
+        for (t, w) in [(0.7, 10.0), (0.8, 16.0), (0.9, 24.0)] {
+            live.record(t, &hat(w), window);
+        }
+        assert_eq!(live.remembered(), Some((24.0, 28.0)));
+        live.absorb(&dead);
+        assert_eq!(live.remembered(), Some((64.0, 28.0)));
+        let c = live.cover(&hat(30.0));
+        assert_eq!(c.w, 98.0, "the survivor's cover grows back to the hat");
+        // In time order, and absorbing twice changes nothing.
+        let times: Vec<f64> = live.samples.iter().map(|s| s.0).collect();
+        assert!(times.windows(2).all(|p| p[0] <= p[1]), "{times:?}");
+        let once = live.clone();
+        live.absorb(&dead);
+        assert_eq!(live, once);
+        // The absorbed sizes leave when they are older than the window.
+        live.record(2.3, &hat(40.0), window);
+        assert_eq!(live.remembered(), Some((40.0, 28.0)));
+        // An empty memory absorbs and is absorbed as nothing.
+        let mut empty = SizeMemory::default();
+        live.absorb(&empty);
+        assert_eq!(live.remembered(), Some((40.0, 28.0)));
+        empty.absorb(&SizeMemory::default());
+        assert_eq!(empty.remembered(), None);
     }
 
     #[test]

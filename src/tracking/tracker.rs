@@ -30,8 +30,9 @@
 //! box is its best box grown back to the largest size it had over the last
 //! [`crate::params::TrackerParams::size_memory_ms`], so a marker partly
 //! hidden keeps its whole face covered (paper Figs. 6-7, see
-//! [`super::size_memory`]); birth, death and entanglement still use the
-//! best box itself.
+//! [`super::size_memory`]); the memory passes to the filter that takes
+//! over a deleted filter's marker (steps 2, 3 and 5). Birth, death and
+//! entanglement still use the best box itself.
 
 use super::cover::{MIN_DETECTION_COVERAGE, bridge, coverage};
 use super::filter::ParticleFilter;
@@ -225,7 +226,12 @@ impl Tracker {
 
         let t = self.scaled.tracker;
         let live = self.tracked.iter().map(|t| (t.filter.id(), &t.last_box));
-        self.holds.retain_active(self.clock_s, f64::from(t.hold_ms) / 1000.0, t.birth_iom, live);
+        let handovers = self.holds.retain_active(self.clock_s, f64::from(t.hold_ms) / 1000.0, t.birth_iom, live);
+        for (id, sizes) in handovers {
+            if let Some(heir) = self.tracked.iter_mut().find(|x| x.filter.id() == id) {
+                heir.sizes.absorb(&sizes);
+            }
+        }
         self.tracks.extend(self.tracked.iter().map(|t| Track {
             id: t.filter.id(),
             bbox: t.cover_box(),
@@ -274,13 +280,17 @@ impl Tracker {
         }
     }
 
-    /// Death (9.2.4): no particle above γ₂. Survivors record their box.
+    /// Death (9.2.4): no particle above γ₂. Survivors record their box,
+    /// and a survivor on the same marker as a deleted filter (its box
+    /// overlapping the deleted one's cover by an IOM above γ₁) absorbs the
+    /// deleted filter's size memory.
     fn remove_dead(&mut self, dt_s: f32) {
         let gamma2 = self.scaled.tracker.death_score;
         let max_speed = self.scaled.tracker.max_speed_px_per_s;
         let memory_s = f64::from(self.scaled.tracker.size_memory_ms) / 1000.0;
         let (clock_s, next_id) = (self.clock_s, self.next_id);
         let holds = &mut self.holds;
+        let mut deleted = Vec::new();
         self.tracked.retain_mut(|t| {
             let alive = t.filter.best_score() > gamma2;
             if alive {
@@ -293,21 +303,31 @@ impl Tracker {
                     t.sizes.record(clock_s, &b, memory_s);
                 }
             } else {
-                holds.push(hold_of(t, clock_s, next_id));
+                let held = hold_of(t, clock_s, next_id);
+                deleted.push((held.bbox, held.sizes.clone()));
+                holds.push(held);
             }
             alive
         });
+        let birth_iom = self.scaled.tracker.birth_iom;
+        for (cover, sizes) in &deleted {
+            for t in self.tracked.iter_mut().filter(|t| t.last_box.iom(cover) > birth_iom) {
+                t.sizes.absorb(sizes);
+            }
+        }
     }
 
-    /// Entanglement (9.2.4): the newer of two overlapping filters goes.
-    /// Filters are kept in id order, so earlier means older.
+    /// Entanglement (9.2.4): the newer of two overlapping filters goes,
+    /// and the older absorbs its size memory. Filters are kept in id
+    /// order, so earlier means older.
     fn remove_entangled(&mut self) {
         let gamma3 = self.scaled.tracker.merge_iom;
         let mut i = 1;
         while i < self.tracked.len() {
             let b = self.tracked[i].last_box;
-            if self.tracked[..i].iter().any(|older| older.last_box.iom(&b) > gamma3) {
+            if let Some(older) = self.tracked[..i].iter().position(|older| older.last_box.iom(&b) > gamma3) {
                 let t = self.tracked.remove(i);
+                self.tracked[older].sizes.absorb(&t.sizes);
                 self.holds.push(hold_of(&t, self.clock_s, self.next_id));
             } else {
                 i += 1;
@@ -399,6 +419,7 @@ fn hold_of(t: &Tracked, clock_s: f64, next_id: u64) -> HeldBox {
         seen_s: t.seen_s,
         velocity_px_per_s: t.velocity_px_per_s,
         newer_ids_from: next_id,
+        sizes: t.sizes.clone(),
     }
 }
 
@@ -484,6 +505,44 @@ mod tests {
                 .collect();
         }
         assert_eq!(ids, vec![1], "the newer filter goes, the older stays");
+    }
+
+    /// A filter on a marker's visible part and a filter that saw it whole:
+    /// when the second is deleted, the first covers the whole marker, and a
+    /// filter on another marker is left alone.
+    #[test]
+    fn a_survivor_on_the_same_marker_takes_a_deleted_filters_sizes() {
+        let mut t = tracker(500);
+        let (eta, none) = frame(&[]);
+        t.update(&eta, &none, 0.1);
+        let bounds = Bounds::new(&t.scaled, 320, 240);
+        let now_s = t.clock_s;
+        let tracked = |id: u64, b: MarkerBox, score: f32, widths: &[f32]| {
+            let mut filter = ParticleFilter::born(id, &b, 10, 0.0, &bounds, ChaCha8Rng::seed_from_u64(id));
+            filter.set_birth_score(score);
+            let mut sizes = SizeMemory::default();
+            for (k, &w) in widths.iter().enumerate() {
+                sizes.record(now_s - 1.0 + 0.1 * k as f64, &MarkerBox { w, ..b }, 3.0);
+            }
+            Tracked { filter, last_box: b, last_score: score, seen_s: now_s, velocity_px_per_s: (0.0, 0.0), sizes }
+        };
+        let whole = MarkerBox::new(160.0, 100.0, 64.0, 28.0);
+        let part = MarkerBox::new(180.0, 100.0, 24.0, 28.0);
+        let elsewhere = MarkerBox::new(40.0, 200.0, 24.0, 28.0);
+        t.tracked = vec![
+            tracked(1, whole, 0.0, &[64.0; 8]),
+            tracked(2, part, 0.9, &[16.0, 20.0, 24.0]),
+            tracked(3, elsewhere, 0.9, &[24.0; 3]),
+        ];
+        assert_eq!(t.tracked[1].cover_box().w, 24.0, "before, the part is all it knows");
+        t.remove_dead(0.1);
+        let ids: Vec<u64> = t.tracked.iter().map(|x| x.filter.id()).collect();
+        assert_eq!(ids, vec![2, 3], "filter 1 scored nothing and died");
+        let cover = t.tracked[0].cover_box();
+        assert_eq!(cover.w, 2.0 * 64.0 - 24.0, "grown back to the whole hat on both sides: {cover:?}");
+        assert!(cover.left() <= whole.left() && cover.right() >= whole.right());
+        assert_eq!(t.tracked[1].cover_box(), elsewhere, "another marker's filter takes nothing");
+        assert_eq!(t.holds.iter().next().map(|h| h.id), Some(1), "the deleted filter's box is held too");
     }
 
     #[test]

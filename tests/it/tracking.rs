@@ -280,7 +280,9 @@ fn pillar_run(params: Params, seed: u64) -> (Vec<Step>, usize) {
 
 #[test]
 fn marker_partly_behind_a_pillar_keeps_its_face_covered() {
-    for seed in [5, 6, 7] {
+    // Eight random streams: whether the filter that follows the hat out
+    // from behind the pillar is the one that saw it whole is down to chance.
+    for seed in 5..13 {
         let (steps, partial) = pillar_run(Params::default(), seed);
         assert!(partial >= 25, "the pillar must hide part of the hat for many frames, got {partial}");
         assert_faces_covered(&steps, 0.99, 0.98);

@@ -7,7 +7,6 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 use respectful::codec::{DecodeLimits, decode_jpeg, encode_jpeg};
 use respectful::geometry::MarkerBox;
 use respectful::params::Params;
@@ -125,7 +124,7 @@ fn main() {
     let params = Params::default();
     let motion = Motion::new(&params, Bounds::new(&params, W, H), DT_S);
     // The generator the filters' particle chunks use.
-    let mut prng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut prng = ChaCha8Rng::seed_from_u64(5);
     let start_p = Particle { x: 200.0, y: 100.0, w: 64.0, h: 28.0, theta_rad: 1.0, speed_px_per_s: 100.0 };
     // Best of 5 rounds: the machine is shared, the minimum is the cost.
     let (mut advance_ns, mut observe_ns) = (f64::INFINITY, f64::INFINITY);

@@ -13,14 +13,11 @@
 //! # Reproducibility and parallelism
 //!
 //! Particles are processed in fixed chunks of [`CHUNK_PARTICLES`]; every
-//! chunk gets its own generator seeded from the filter's ChaCha8 generator
+//! chunk gets its own ChaCha8 generator seeded from the filter's generator
 //! in chunk order. The result is therefore the same whether rayon runs the
-//! chunks on one thread or many.
-//!
-//! The chunks' generator is xoshiro256++: each particle draws four normal
-//! variates per frame, and ChaCha8 (a cipher, which nothing here needs)
-//! made them 15 ns each against 8.5, about an eighth of a particle's time
-//! (`benches/tracking.rs` prints the transition's cost).
+//! chunks on one thread or many. (xoshiro256++ was tried for the chunks: 3%
+//! off the tracker's frame, and a different random stream that moved the
+//! tracker's outputs; not worth it.)
 
 use super::integral::IntegralImage;
 use super::observation::score;
@@ -28,7 +25,6 @@ use super::particle::{Bounds, Motion, Particle};
 use crate::geometry::MarkerBox;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use std::f32::consts::TAU;
 
@@ -134,7 +130,7 @@ impl ParticleFilter {
             .zip(self.weights.par_chunks_mut(CHUNK_PARTICLES))
             .zip(self.chunk_seeds.par_iter())
             .for_each(|((parts, weights), &seed)| {
-                let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 for (p, w) in parts.iter_mut().zip(weights.iter_mut()) {
                     motion.advance(p, &mut rng);
                     let s = score(table, &p.bbox());

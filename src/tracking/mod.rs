@@ -18,7 +18,6 @@
 //! * [`integral`]: O(1) box integrals of η, exact for real-valued boxes.
 //! * [`observation`]: the score of a box (eqs. 14-18).
 //! * [`particle`]: the state (eq. 12), the transition (eq. 13), constraints.
-//! * [`heading`]: the sine and cosine of a heading, the transition's trigonometry.
 //! * [`filter`]: one SIR filter with systematic resampling.
 //! * [`tracker`]: the multi-target logic of 9.2.4 and the hold.
 //! * [`hold`]: the privacy-first hold, an extension beyond the paper.
@@ -28,13 +27,12 @@
 //!
 //! All randomness comes from one seed: each filter owns a ChaCha8 stream
 //! derived from the seed and its track id, and particles are processed in
-//! fixed chunks, each with a xoshiro256++ stream seeded from the filter's, so a run is reproducible and does
+//! fixed, independently seeded chunks, so a run is reproducible and does
 //! not depend on the number of rayon threads. Call [`Tracker::update`] from
 //! a blocking thread (it uses rayon), never from a tokio worker.
 
 pub mod cover;
 pub mod filter;
-pub mod heading;
 pub mod hold;
 pub mod integral;
 pub mod observation;

@@ -36,7 +36,6 @@
 //!   at the edge, which is where the visible part of a marker that is
 //!   leaving the frame actually is.
 
-use super::heading;
 use crate::geometry::MarkerBox;
 use crate::params::Params;
 use rand::Rng;
@@ -224,7 +223,7 @@ impl Motion {
         let wt: f32 = rng.sample(StandardNormal);
         p.speed_px_per_s = (p.speed_px_per_s + r * self.sigma_speed * ws).min(self.max_speed).max(0.0);
         p.theta_rad = wrap_angle(p.theta_rad + self.sigma_theta * r * wt);
-        let (sin, cos) = heading::sin_cos(p.theta_rad);
+        let (sin, cos) = p.theta_rad.sin_cos();
         p.x += p.speed_px_per_s * cos * self.dt_s;
         p.y += p.speed_px_per_s * sin * self.dt_s;
 

@@ -12,11 +12,12 @@
 //! A held box is dropped early when a filter born after it (from a
 //! detection, 9.2.4) overlaps it by an IOM above γ₁: that is the marker
 //! found again, and its live box replaces the held one instead of doubling
-//! it. That filter takes over the deleted one's size memory (see
+//! it. That filter absorbs the deleted one's size memory (see
 //! [`super::size_memory`]), so a new filter on part of a marker still
-//! covers the whole face. Older filters do not release a hold: when entanglement removes a
-//! filter during a crossing, the survivor is older, and the held box keeps
-//! covering the second face while the survivor's box grows to cover both.
+//! covers the whole face. Older filters do not release a hold: when
+//! entanglement removes a filter during a crossing, the survivor is older,
+//! and the held box keeps covering the second face while the survivor's
+//! box grows to cover both.
 //!
 //! [`TrackerParams::hold_ms`]: crate::params::TrackerParams::hold_ms
 

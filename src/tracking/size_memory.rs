@@ -20,10 +20,14 @@
 //! The memory belongs to the marker, not to one filter. When a filter is
 //! deleted (it died, or a filter on the same marker was older) while
 //! another filter follows the same marker, or a newer filter takes over its
-//! held box, the survivor [absorbs](SizeMemory::absorb) its sizes. Without
-//! that, a marker walking behind a pillar is followed by a filter born on
-//! the part that comes out first, which never saw the whole marker: once
-//! the first filter's hold runs out, its cover is the visible part only.
+//! held box, the survivor [absorbs](SizeMemory::absorb) its remembered
+//! size: a floor under its own, for as long as the deleted filter would
+//! have kept it. Without that, a marker walking behind a pillar is
+//! followed by a filter born on the part that comes out first, which never
+//! saw the whole marker: once the first filter's hold runs out, its cover
+//! is the visible part only. A floor, not a merge of the samples: many
+//! small sizes of a filter that only saw part of the marker must not pull
+//! down the quantile of one that saw it whole.
 
 use crate::geometry::MarkerBox;
 use std::collections::VecDeque;
@@ -37,11 +41,20 @@ pub const SIZE_QUANTILE: f32 = 0.9;
 /// an unoccluded marker (synthetic sequences, 2000 particles).
 pub const SIZE_TOLERANCE: f32 = 0.15;
 
+/// Cap on the sizes one memory keeps from deleted filters; past it the
+/// one that expires first goes. Only a marker whose filters die every
+/// frame comes near it.
+pub const MAX_INHERITED_SIZES: usize = 16;
+
 /// The recent sizes of one filter's box.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SizeMemory {
     /// `(clock seconds, width px, height px)`, oldest first.
     samples: VecDeque<(f64, f32, f32)>,
+    /// Sizes absorbed from deleted filters on the same marker, at most
+    /// [`MAX_INHERITED_SIZES`]: `(clock seconds until which it counts,
+    /// width px, height px)`.
+    inherited: Vec<(f64, f32, f32)>,
 }
 
 impl SizeMemory {
@@ -53,11 +66,20 @@ impl SizeMemory {
         while self.samples.len() > MAX_SIZE_SAMPLES || self.samples.front().is_some_and(|s| now_s - s.0 > window_s) {
             self.samples.pop_front();
         }
+        self.inherited.retain(|&(until_s, _, _)| now_s <= until_s);
     }
 
     /// The remembered width and height: the [`SIZE_QUANTILE`] quantile of
-    /// each over the window.
+    /// each over the window, and at least every size absorbed from a
+    /// deleted filter while that counts.
     pub fn remembered(&self) -> Option<(f32, f32)> {
+        let own = self.own();
+        let floors = self.inherited.iter().map(|&(_, w, h)| (w, h));
+        own.into_iter().chain(floors).reduce(|a, b| (a.0.max(b.0), a.1.max(b.1)))
+    }
+
+    /// The quantile of this filter's own sizes.
+    fn own(&self) -> Option<(f32, f32)> {
         if self.samples.is_empty() {
             return None;
         }
@@ -71,31 +93,24 @@ impl SizeMemory {
         ))
     }
 
-    /// Takes in `other`'s sizes (a deleted filter's, on the same marker),
-    /// keeping time order; samples both hold are kept once, so absorbing
-    /// the same memory twice changes nothing. They expire as they would
-    /// have in `other`.
-    pub fn absorb(&mut self, other: &SizeMemory) {
-        if other.samples.is_empty() {
-            return;
+    /// Takes `other`'s sizes (a deleted filter's, on the same marker) as
+    /// floors under this memory's: the quantile of its own sizes until
+    /// `window_s` after the newest of them, when `other` would have begun to
+    /// forget it, and each size `other` had absorbed until its own time.
+    /// Only ever raises the remembered size, and absorbing the same memory
+    /// twice changes nothing.
+    pub fn absorb(&mut self, other: &SizeMemory, window_s: f64) {
+        let own = other.own().zip(other.samples.back()).map(|((w, h), newest)| (newest.0 + window_s, w, h));
+        for floor in own.into_iter().chain(other.inherited.iter().copied()) {
+            if !self.inherited.contains(&floor) {
+                self.inherited.push(floor);
+            }
         }
-        let mine = std::mem::take(&mut self.samples);
-        let (mut a, mut b) = (mine.into_iter().peekable(), other.samples.iter().copied().peekable());
-        loop {
-            let next = match (a.peek(), b.peek()) {
-                (Some(x), Some(y)) if x == y => {
-                    b.next();
-                    a.next()
-                }
-                (Some(x), Some(y)) if x.0 <= y.0 => a.next(),
-                (Some(_), Some(_)) | (None, Some(_)) => b.next(),
-                (Some(_), None) => a.next(),
-                (None, None) => break,
-            };
-            self.samples.extend(next);
-        }
-        while self.samples.len() > MAX_SIZE_SAMPLES {
-            self.samples.pop_front();
+        while self.inherited.len() > MAX_INHERITED_SIZES {
+            let first = self.inherited.iter().enumerate().min_by(|a, b| a.1.0.total_cmp(&b.1.0)).map(|(i, _)| i);
+            if let Some(i) = first {
+                self.inherited.swap_remove(i);
+            }
         }
     }
 
@@ -144,7 +159,7 @@ mod tests {
     }
 
     #[test]
-    fn an_absorbed_memory_counts_and_expires_with_its_own_times() {
+    fn an_absorbed_size_is_a_floor_until_the_deleted_filter_would_forget_it() {
         let (window, hat) = (1.5, |w: f32| MarkerBox::new(100.0, 100.0, w, 28.0));
         // The deleted filter saw the whole hat until 0.7 s, then less of it.
         let mut dead = SizeMemory::default();
@@ -152,31 +167,55 @@ mod tests {
             dead.record(k as f64 * 0.1, &hat(64.0), window);
         }
         dead.record(0.8, &hat(20.0), window);
+        assert_eq!(dead.remembered(), Some((64.0, 28.0)));
         // The survivor was born on a part that came out from behind a pillar.
         let mut live = SizeMemory::default();
         for (t, w) in [(0.7, 10.0), (0.8, 16.0), (0.9, 24.0)] {
             live.record(t, &hat(w), window);
         }
         assert_eq!(live.remembered(), Some((24.0, 28.0)));
-        live.absorb(&dead);
+        live.absorb(&dead, window);
         assert_eq!(live.remembered(), Some((64.0, 28.0)));
         let c = live.cover(&hat(30.0));
         assert_eq!(c.w, 98.0, "the survivor's cover grows back to the hat");
-        // In time order, and absorbing twice changes nothing.
-        let times: Vec<f64> = live.samples.iter().map(|s| s.0).collect();
-        assert!(times.windows(2).all(|p| p[0] <= p[1]), "{times:?}");
         let once = live.clone();
-        live.absorb(&dead);
-        assert_eq!(live, once);
-        // The absorbed sizes leave when they are older than the window.
+        live.absorb(&dead, window);
+        assert_eq!(live, once, "absorbing twice changes nothing");
+        // Passed on again, it keeps its own expiry.
+        let mut heir = SizeMemory::default();
+        heir.absorb(&live, window);
+        assert_eq!(heir.remembered(), Some((64.0, 28.0)));
+        // Until 0.8 + 1.5 s it counts; then only the survivor's own sizes do.
         live.record(2.3, &hat(40.0), window);
+        assert_eq!(live.remembered(), Some((64.0, 28.0)));
+        live.record(2.4, &hat(40.0), window);
         assert_eq!(live.remembered(), Some((40.0, 28.0)));
-        // An empty memory absorbs and is absorbed as nothing.
+        heir.record(2.4, &hat(30.0), window);
+        assert_eq!(heir.remembered(), Some((30.0, 28.0)), "the hat's size ran out at 2.3 s for the heir too");
+        // Nothing to pass on is nothing.
         let mut empty = SizeMemory::default();
-        live.absorb(&empty);
+        live.absorb(&empty, window);
         assert_eq!(live.remembered(), Some((40.0, 28.0)));
-        empty.absorb(&SizeMemory::default());
+        empty.absorb(&SizeMemory::default(), window);
         assert_eq!(empty.remembered(), None);
+    }
+
+    /// A filter that saw the whole marker keeps its size when it absorbs
+    /// one that saw many frames of a part: the floor never lowers it.
+    #[test]
+    fn absorbing_a_smaller_marker_part_never_shrinks_the_memory() {
+        let (window, hat) = (3.0, |w: f32| MarkerBox::new(100.0, 100.0, w, 28.0));
+        let mut part = SizeMemory::default();
+        for k in 0..30 {
+            part.record(k as f64 * 0.1, &hat(20.0), window);
+        }
+        let mut whole = SizeMemory::default();
+        for k in 27..30 {
+            whole.record(k as f64 * 0.1, &hat(64.0), window);
+        }
+        whole.absorb(&part, window);
+        assert_eq!(whole.remembered(), Some((64.0, 28.0)));
+        assert_eq!(whole.cover(&hat(30.0)).w, 98.0);
     }
 
     #[test]
@@ -186,5 +225,13 @@ mod tests {
             m.record(k as f64 * 1e-3, &MarkerBox::new(0.0, 0.0, 1.0 + k as f32, 1.0), 1e9);
         }
         assert_eq!(m.samples.len(), MAX_SIZE_SAMPLES);
+        let mut heir = SizeMemory::default();
+        for k in 0..(MAX_INHERITED_SIZES + 5) {
+            let mut dead = SizeMemory::default();
+            dead.record(k as f64, &MarkerBox::new(0.0, 0.0, 10.0 + k as f32, 1.0), 1.0);
+            heir.absorb(&dead, 1.0);
+        }
+        assert_eq!(heir.inherited.len(), MAX_INHERITED_SIZES);
+        assert!(heir.inherited.iter().all(|f| f.0 >= 6.0), "the first to expire went: {:?}", heir.inherited);
     }
 }

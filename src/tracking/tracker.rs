@@ -227,9 +227,10 @@ impl Tracker {
         let t = self.scaled.tracker;
         let live = self.tracked.iter().map(|t| (t.filter.id(), &t.last_box));
         let handovers = self.holds.retain_active(self.clock_s, f64::from(t.hold_ms) / 1000.0, t.birth_iom, live);
+        let memory_s = f64::from(t.size_memory_ms) / 1000.0;
         for (id, sizes) in handovers {
             if let Some(heir) = self.tracked.iter_mut().find(|x| x.filter.id() == id) {
-                heir.sizes.absorb(&sizes);
+                heir.sizes.absorb(&sizes, memory_s);
             }
         }
         self.tracks.extend(self.tracked.iter().map(|t| Track {
@@ -312,7 +313,7 @@ impl Tracker {
         let birth_iom = self.scaled.tracker.birth_iom;
         for (cover, sizes) in &deleted {
             for t in self.tracked.iter_mut().filter(|t| t.last_box.iom(cover) > birth_iom) {
-                t.sizes.absorb(sizes);
+                t.sizes.absorb(sizes, memory_s);
             }
         }
     }
@@ -322,12 +323,13 @@ impl Tracker {
     /// order, so earlier means older.
     fn remove_entangled(&mut self) {
         let gamma3 = self.scaled.tracker.merge_iom;
+        let memory_s = f64::from(self.scaled.tracker.size_memory_ms) / 1000.0;
         let mut i = 1;
         while i < self.tracked.len() {
             let b = self.tracked[i].last_box;
             if let Some(older) = self.tracked[..i].iter().position(|older| older.last_box.iom(&b) > gamma3) {
                 let t = self.tracked.remove(i);
-                self.tracked[older].sizes.absorb(&t.sizes);
+                self.tracked[older].sizes.absorb(&t.sizes, memory_s);
                 self.holds.push(hold_of(&t, self.clock_s, self.next_id));
             } else {
                 i += 1;

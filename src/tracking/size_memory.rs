@@ -97,8 +97,11 @@ impl SizeMemory {
     /// floors under this memory's: the quantile of its own sizes until
     /// `window_s` after the newest of them, when `other` would have begun to
     /// forget it, and each size `other` had absorbed until its own time.
-    /// Only ever raises the remembered size, and absorbing the same memory
-    /// twice changes nothing.
+    /// Below [`MAX_INHERITED_SIZES`] it only ever raises the remembered
+    /// size, and absorbing the same memory twice changes nothing. An
+    /// expired floor goes at the next [`SizeMemory::record`], so a held
+    /// box's memory passed on late can over-cover for one frame, never
+    /// under-cover.
     pub fn absorb(&mut self, other: &SizeMemory, window_s: f64) {
         let own = other.own().zip(other.samples.back()).map(|((w, h), newest)| (newest.0 + window_s, w, h));
         for floor in own.into_iter().chain(other.inherited.iter().copied()) {

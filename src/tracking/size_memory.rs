@@ -161,21 +161,28 @@ mod tests {
         assert_eq!(m.remembered(), Some((32.0, 28.0)));
     }
 
+    /// A 28 px high hat `w` px wide.
+    fn hat(w: f32) -> MarkerBox {
+        MarkerBox::new(100.0, 100.0, w, 28.0)
+    }
+
+    /// A memory that recorded hats of these `(clock s, width px)`.
+    fn memory_of(sizes: impl IntoIterator<Item = (f64, f32)>, window_s: f64) -> SizeMemory {
+        let mut m = SizeMemory::default();
+        for (t, w) in sizes {
+            m.record(t, &hat(w), window_s);
+        }
+        m
+    }
+
     #[test]
     fn an_absorbed_size_is_a_floor_until_the_deleted_filter_would_forget_it() {
-        let (window, hat) = (1.5, |w: f32| MarkerBox::new(100.0, 100.0, w, 28.0));
+        let window = 1.5;
         // The deleted filter saw the whole hat until 0.7 s, then less of it.
-        let mut dead = SizeMemory::default();
-        for k in 0..8 {
-            dead.record(k as f64 * 0.1, &hat(64.0), window);
-        }
-        dead.record(0.8, &hat(20.0), window);
+        let dead = memory_of((0..8).map(|k| (k as f64 * 0.1, 64.0)).chain([(0.8, 20.0)]), window);
         assert_eq!(dead.remembered(), Some((64.0, 28.0)));
         // The survivor was born on a part that came out from behind a pillar.
-        let mut live = SizeMemory::default();
-        for (t, w) in [(0.7, 10.0), (0.8, 16.0), (0.9, 24.0)] {
-            live.record(t, &hat(w), window);
-        }
+        let mut live = memory_of([(0.7, 10.0), (0.8, 16.0), (0.9, 24.0)], window);
         assert_eq!(live.remembered(), Some((24.0, 28.0)));
         live.absorb(&dead, window);
         assert_eq!(live.remembered(), Some((64.0, 28.0)));
@@ -207,15 +214,9 @@ mod tests {
     /// one that saw many frames of a part: the floor never lowers it.
     #[test]
     fn absorbing_a_smaller_marker_part_never_shrinks_the_memory() {
-        let (window, hat) = (3.0, |w: f32| MarkerBox::new(100.0, 100.0, w, 28.0));
-        let mut part = SizeMemory::default();
-        for k in 0..30 {
-            part.record(k as f64 * 0.1, &hat(20.0), window);
-        }
-        let mut whole = SizeMemory::default();
-        for k in 27..30 {
-            whole.record(k as f64 * 0.1, &hat(64.0), window);
-        }
+        let window = 3.0;
+        let part = memory_of((0..30).map(|k| (k as f64 * 0.1, 20.0)), window);
+        let mut whole = memory_of((27..30).map(|k| (k as f64 * 0.1, 64.0)), window);
         whole.absorb(&part, window);
         assert_eq!(whole.remembered(), Some((64.0, 28.0)));
         assert_eq!(whole.cover(&hat(30.0)).w, 98.0);

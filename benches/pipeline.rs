@@ -14,8 +14,14 @@
 //! wearers walking in a cluttered lab, sensor noise) through JPEG at camera
 //! quality, at 640x480, 1280x720 and 1920x1080, with 1 and 3 wearers.
 //! Every figure is a median with its spread (10th-90th percentile) and a
-//! ratio to the codec floor measured in the same run, so a loaded machine
-//! shows as spread, not as a different conclusion. The model is
+//! ratio to the codec floor measured in the same run. The measurements are
+//! interleaved: each frame goes through the step, then through each codec
+//! operation of the floor, before the next frame, and the step's ratio is
+//! also taken frame by frame (step over that frame's floor) with its
+//! spread. A machine that slows down or speeds up during the run (a
+//! neighbour on the host, the clock) then moves a figure and its floor
+//! together, instead of making one scene's floor look 20% slower than
+//! the next one's. The model is
 //! trained beforehand on another take of the same scene, as the demo does.
 
 use bytes::Bytes;
@@ -78,18 +84,26 @@ fn ms_since(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
-/// Times `f` on every item, `PASSES` times (after one warm-up pass).
-fn per_item<T>(items: &[T], mut f: impl FnMut(&T)) -> Stats {
-    items.iter().for_each(&mut f);
-    let mut samples = Vec::with_capacity(items.len() * PASSES);
-    for _ in 0..PASSES {
-        for item in items {
-            let t = Instant::now();
-            f(item);
-            samples.push(ms_since(t));
-        }
-    }
-    stats(samples)
+/// Runs `f` once, ms.
+fn time_ms<T>(f: impl FnOnce() -> T) -> f64 {
+    let t = Instant::now();
+    black_box(f());
+    ms_since(t)
+}
+
+/// Per-frame samples of one scene, ms (the ratio: step over its frame's floor).
+#[derive(Default)]
+struct Timings {
+    whole: Vec<f64>,
+    detect: Vec<f64>,
+    track: Vec<f64>,
+    paint: Vec<f64>,
+    decode: Vec<f64>,
+    rgb_decode: Vec<f64>,
+    validate: Vec<f64>,
+    rgb_encode: Vec<f64>,
+    encode: Vec<f64>,
+    ratio: Vec<f64>,
 }
 
 struct Row {
@@ -102,6 +116,8 @@ struct Row {
     rgb_decode: Stats,
     rgb_encode: Stats,
     whole: Stats,
+    /// The step over the codec floor, frame by frame (both timed on the same frame, one after the other).
+    ratio: Stats,
     tracks: f64,
     /// Output boxes per frame by kind, and detections per frame.
     kinds: String,
@@ -133,32 +149,8 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
     let params = Params::default();
     let face = MarkerPreset::Hat.mapping();
 
-    // The step's decode: YCbCr planes where the codec has them.
-    let decode = per_item(&jpegs, |j| {
-        black_box(codec.decode_frame(j, &limits).expect("decodable"));
-    });
-    let rgb_decode = per_item(&jpegs, |j| {
-        black_box(codec.decode(j, &limits).expect("decodable"));
-    });
-    // The fail-closed check every decode runs first (issue 10); the codec
-    // floor leaves it out, since a proxy without it would not pay it.
-    let validate = per_item(&jpegs, |j| {
-        black_box(validate_jpeg(j, &limits).expect("valid"));
-    });
     let images: Vec<RgbImage> = jpegs.iter().map(|j| codec.decode(j, &limits).expect("decodable").image).collect();
-    let rgb_encode = per_item(&images, |img| {
-        black_box(codec.encode(img, SERVED_QUALITY).expect("encodable"));
-    });
     let frames: Vec<Pixels> = jpegs.iter().map(|j| codec.decode_frame(j, &limits).expect("decodable").pixels).collect();
-    let encode = per_item(&frames, |pixels| {
-        black_box(
-            match pixels {
-                Pixels::Rgb(img) => codec.encode(img, SERVED_QUALITY),
-                Pixels::Yuv420(planes) => codec.encode_yuv420(planes, SERVED_QUALITY),
-            }
-            .expect("encodable"),
-        );
-    });
     let form = if matches!(frames[0], Pixels::Yuv420(_)) { "YCbCr planes" } else { "RGB" };
 
     // The worker's step as one, the proxy's own MaskStep: decode → chroma →
@@ -169,14 +161,17 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
     let slot: LocatorSlot = Arc::new(Mutex::new(Some(Box::new(locator) as Box<dyn FaceLocator>)));
     let config = PipelineConfig { jpeg_quality: SERVED_QUALITY, limits, ..PipelineConfig::default() };
     let mut step = MaskStep::new(codec, &config, slot);
-    let mut whole_ms = Vec::new();
-    let (mut detect_ms, mut track_ms, mut paint_ms) = (Vec::new(), Vec::new(), Vec::new());
+    let mut t = Timings::default();
     let mut tracks = 0usize;
     let mut kinds: std::collections::BTreeMap<String, usize> = Default::default();
     let mut detections = 0usize;
     let mut served_bytes = 0usize;
     let interval = Duration::from_secs_f32(DT_S);
     let start = Instant::now();
+    // Interleaved: every frame goes through the step and through each
+    // codec operation of the floor in turn, so that a machine slowing down
+    // or speeding up during the run moves the step and its floor together.
+    // Pass 0 warms up and is not recorded.
     for pass in 0..=PASSES {
         for (seq, j) in jpegs.iter().enumerate() {
             // Each pass is a new connection, so the tracker starts afresh.
@@ -186,26 +181,48 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
                 connection: pass as u64,
                 jpeg: Bytes::from(j.clone()),
             };
-            let t = Instant::now();
+            let t0 = Instant::now();
             let report = step.step(&frame);
-            let ms = ms_since(t);
+            let whole = ms_since(t0);
             let located = report.located.expect("located");
-            let frame = report.outcome.expect("maskable");
-            if pass > 0 {
-                whole_ms.push(ms);
-                detect_ms.push(report.times.detect.as_secs_f64() * 1e3);
-                track_ms.push(report.times.track.as_secs_f64() * 1e3);
-                paint_ms.push(report.times.mask.as_secs_f64() * 1e3);
-                served_bytes += frame.jpeg().len();
-                tracks += located.tracks.len();
-                for b in &located.tracks {
-                    *kinds.entry(format!("{:?}", b.kind)).or_default() += 1;
+            let served = report.outcome.expect("maskable");
+            // The step's decode: YCbCr planes where the codec has them.
+            let decode = time_ms(|| codec.decode_frame(j, &limits).expect("decodable"));
+            let rgb_decode = time_ms(|| codec.decode(j, &limits).expect("decodable"));
+            // The fail-closed check every decode runs first (issue 10); the
+            // codec floor leaves it out, since a proxy without it would not pay it.
+            let validate = time_ms(|| validate_jpeg(j, &limits).expect("valid"));
+            let rgb_encode = time_ms(|| codec.encode(&images[seq], SERVED_QUALITY).expect("encodable"));
+            let encode = time_ms(|| {
+                match &frames[seq] {
+                    Pixels::Rgb(img) => codec.encode(img, SERVED_QUALITY),
+                    Pixels::Yuv420(planes) => codec.encode_yuv420(planes, SERVED_QUALITY),
                 }
-                detections += located.detections.len();
+                .expect("encodable")
+            });
+            if pass == 0 {
+                continue;
             }
+            t.whole.push(whole);
+            t.detect.push(report.times.detect.as_secs_f64() * 1e3);
+            t.track.push(report.times.track.as_secs_f64() * 1e3);
+            t.paint.push(report.times.mask.as_secs_f64() * 1e3);
+            t.decode.push(decode);
+            t.rgb_decode.push(rgb_decode);
+            t.validate.push(validate);
+            t.rgb_encode.push(rgb_encode);
+            t.encode.push(encode);
+            t.ratio.push(whole / (rgb_decode - validate + rgb_encode));
+            served_bytes += served.jpeg().len();
+            tracks += located.tracks.len();
+            for b in &located.tracks {
+                *kinds.entry(format!("{:?}", b.kind)).or_default() += 1;
+            }
+            detections += located.detections.len();
         }
     }
-    let (detect, track, paint) = (stats(detect_ms), stats(track_ms), stats(paint_ms));
+    let (detect, track, paint) = (stats(t.detect), stats(t.track), stats(t.paint));
+    let (decode, encode) = (stats(t.decode), stats(t.encode));
     let n = (FRAMES as usize * PASSES) as f64;
     Row {
         label: format!(
@@ -215,11 +232,12 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
             height.div_ceil(factor)
         ),
         megapixels: f64::from(width) * f64::from(height) / 1e6,
-        validate,
-        rgb_decode,
-        rgb_encode,
+        validate: stats(t.validate),
+        rgb_decode: stats(t.rgb_decode),
+        rgb_encode: stats(t.rgb_encode),
+        ratio: stats(t.ratio),
         stages: vec![("decode", decode), ("detect", detect), ("track", track), ("paint", paint), ("encode", encode)],
-        whole: stats(whole_ms),
+        whole: stats(t.whole),
         tracks: tracks as f64 / n,
         kinds: {
             let mut k: Vec<String> = kinds.iter().map(|(k, v)| format!("{k} {:.1}", *v as f64 / n)).collect();
@@ -246,7 +264,10 @@ fn main() {
     let (model, _) = train(&samples, &TrainOptions::default(), |_| {}).expect("trainable");
     let table = Arc::new(EtaTable::build(Arc::new(model), DetectorParams::default().eta_threshold).expect("table"));
     println!("model trained and eta table built in {:.1} s (not timed below)", t.elapsed().as_secs_f64());
-    println!("ms per frame: median (fastest) over {} frames x {PASSES} passes", FRAMES);
+    println!(
+        "ms per frame: median over {FRAMES} frames x {PASSES} passes; each frame goes through the step and each codec \
+         operation in turn (interleaved), so drift moves a figure and its floor together"
+    );
 
     let rows: Vec<Row> = one_core.install(|| {
         [(640, 480, 1), (640, 480, 3), (1280, 720, 1), (1280, 720, 3), (1920, 1080, 1), (1920, 1080, 3)]
@@ -289,6 +310,8 @@ fn main() {
             w.median / floor,
             1e3 / w.median
         );
+        let r = row.ratio;
+        println!("  {:<8} {:>6.2}x [{:>5.2}-{:>5.2}]  step / floor of the same frame", "ratio", r.median, r.p10, r.p90);
         let (d, e) = (row.rgb_decode, row.rgb_encode);
         println!(
             "  codec floor (codec RGB decode {:.2} - validate + RGB encode {:.2}) {floor:.2} ms; in the step's form {:.2} ms",
@@ -299,16 +322,25 @@ fn main() {
     }
     println!("\nsummary (worker step = the proxy's MaskStep, one core)");
     println!(
-        "  {:<64} {:>8} {:>8} {:>6} {:>13} {:>12} {:>12} {:>12}",
-        "scene", "floor ms", "step ms", "ratio", "w/o validate", "vs its form", "floor ms/Mpx", "step ms/Mpx"
+        "  {:<64} {:>8} {:>8} {:>6} {:>13} {:>13} {:>12} {:>12} {:>12}",
+        "scene",
+        "floor ms",
+        "step ms",
+        "ratio",
+        "per frame",
+        "w/o validate",
+        "vs its form",
+        "floor ms/Mpx",
+        "step ms/Mpx"
     );
     for row in &rows {
         let floor = row.floor();
         let step = row.whole.median;
         println!(
-            "  {:<64} {floor:>8.2} {step:>8.2} {:>5.2}x {:>12.2}x {:>11.2}x {:>12.2} {:>12.2}",
+            "  {:<64} {floor:>8.2} {step:>8.2} {:>5.2}x {:>13} {:>12.2}x {:>11.2}x {:>12.2} {:>12.2}",
             row.label,
             step / floor,
+            format!("[{:.2}-{:.2}]", row.ratio.p10, row.ratio.p90),
             (step - row.validate.median) / floor,
             step / row.form_floor(),
             floor / row.megapixels,

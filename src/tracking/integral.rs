@@ -172,9 +172,14 @@ impl IntegralImage {
 fn fill<T: Entry>(sums: &mut Vec<T>, eta: &EtaMap) {
     let (w, h) = (eta.width() as usize, eta.height() as usize);
     let stride = w + 1;
-    sums.clear();
-    // Row 0 and column 0 are the zero border; every other entry is written below.
+    // Every entry but the zero border (row 0 and column 0) is written
+    // below, so a table of the same size is not cleared first: only its
+    // border is, which saves a 0.3 MB memset per 320x240 frame.
     sums.resize(stride * (h + 1), T::default());
+    sums[..stride].fill(T::default());
+    for v in 1..=h {
+        sums[v * stride] = T::default();
+    }
     if w == 0 {
         return;
     }
@@ -314,6 +319,27 @@ mod tests {
         assert_eq!(table.rect_sum(0, 0, 100, 100), 1200);
         table.rebuild(&EtaMap::filled(0, 0, 0));
         assert_eq!(table.box_sum(0.0, 0.0, 1.0, 1.0), 0.0);
+    }
+
+    /// The buffer is not cleared between frames: a table rebuilt over a
+    /// larger one, and over one of the same length but another shape, must
+    /// still hold zeros on its border and nothing stale inside.
+    #[test]
+    fn a_reused_table_answers_like_a_fresh_one() {
+        let mut table = IntegralImage::from_eta(&EtaMap::filled(30, 20, 255));
+        for (w, h) in [(20, 30), (12, 7), (7, 12), (30, 20)] {
+            let eta = pseudo_random_map(w, h);
+            table.rebuild(&eta);
+            let fresh = IntegralImage::from_eta(&eta);
+            for (x0, y0, x1, y1) in [(0, 0, w, h), (0, 0, 1, 1), (0, 2, 3, 5), (2, 0, 5, 3), (1, 1, w, h)] {
+                assert_eq!(
+                    table.rect_sum(x0, y0, x1, y1),
+                    brute_rect(&eta, x0, y0, x1, y1),
+                    "{w}x{h}: {x0},{y0},{x1},{y1}"
+                );
+            }
+            assert_eq!(table.box_sum(0.0, 0.0, 2.5, 1.5).to_bits(), fresh.box_sum(0.0, 0.0, 2.5, 1.5).to_bits());
+        }
     }
 
     /// The worst case of the overflow argument, without allocating 8192².

@@ -108,8 +108,7 @@ impl GaussianBlur {
             |padded, (out, row)| {
                 pad_row_q7(row, radius, padded);
                 let padded: &[u16] = padded;
-                let taps: Vec<&[u16]> = (0..weights.len()).map(|k| &padded[3 * k..3 * k + stride]).collect();
-                convolve_taps(out, weights, &taps);
+                convolve_taps(out, weights, |k| &padded[3 * k..3 * k + stride]);
             },
         );
 
@@ -119,13 +118,10 @@ impl GaussianBlur {
         dst_raw.par_chunks_mut(stride).enumerate().for_each_init(
             || vec![0u16; stride],
             |acc, (y, out)| {
-                let taps: Vec<&[u16]> = (0..weights.len())
-                    .map(|k| {
-                        let yy = (y + k).saturating_sub(radius).min(last_row);
-                        &rows_q7[yy * stride..(yy + 1) * stride]
-                    })
-                    .collect();
-                convolve_taps(acc, weights, &taps);
+                convolve_taps(acc, weights, |k| {
+                    let yy = (y + k).saturating_sub(radius).min(last_row);
+                    &rows_q7[yy * stride..(yy + 1) * stride]
+                });
                 for (o, &a) in out.iter_mut().zip(acc.iter()) {
                     *o = ((a as u32 + 64) >> 7) as u8;
                 }
@@ -159,13 +155,15 @@ const LANES: usize = 64;
 /// `u16`) and multiplied once. Nothing overflows: the weights sum to 65536,
 /// so every partial sum is at most the largest input, 255 * 128.
 /// Blocks of [`LANES`] columns stay in registers across all taps.
-fn convolve_taps(acc: &mut [u16], weights: &[u16], taps: &[&[u16]]) {
+/// `tap(k)` is the input row under weight `k` (at least `acc.len()` long);
+/// a function rather than a list, so no row allocates one.
+fn convolve_taps<'a>(acc: &mut [u16], weights: &[u16], tap: impl Fn(usize) -> &'a [u16]) {
     let n = acc.len();
     let r = weights.len() / 2;
-    let pairs = || (0..r).map(|k| (taps[k], taps[2 * r - k], weights[k]));
+    let pairs = || (0..r).map(|k| (tap(k), tap(2 * r - k), weights[k]));
     for (b, out) in acc.chunks_exact_mut(LANES).enumerate() {
         let block = b * LANES..(b + 1) * LANES;
-        let center: &[u16; LANES] = taps[r][block.clone()].try_into().expect("a full block");
+        let center: &[u16; LANES] = tap(r)[block.clone()].try_into().expect("a full block");
         let mut sum = center.map(|x| mulhi(x, weights[r]));
         for (lo, hi, w) in pairs() {
             let lo: &[u16; LANES] = lo[block.clone()].try_into().expect("a full block");
@@ -178,7 +176,7 @@ fn convolve_taps(acc: &mut [u16], weights: &[u16], taps: &[&[u16]]) {
     }
     let rest = n / LANES * LANES;
     for i in rest..n {
-        acc[i] = pairs().fold(mulhi(taps[r][i], weights[r]), |s, (lo, hi, w)| s.wrapping_add(mulhi(lo[i] + hi[i], w)));
+        acc[i] = pairs().fold(mulhi(tap(r)[i], weights[r]), |s, (lo, hi, w)| s.wrapping_add(mulhi(lo[i] + hi[i], w)));
     }
 }
 

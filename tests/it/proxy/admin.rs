@@ -349,8 +349,17 @@ async fn the_labelling_loop_through_the_api_never_leaks_a_raw_pixel_to_viewers()
     let jpeg = respectful::codec::encode_jpeg(&img, 90).unwrap();
     let r = admin.request(reqwest::Method::PUT, &labels_url(frames[0])).body(jpeg).send().await.unwrap();
     assert_eq!(r.status(), 422, "labels must be lossless");
-    let r = admin.request(reqwest::Method::PUT, &labels_url(frames[0])).body(vec![0u8; 17 << 20]).send().await.unwrap();
-    assert_eq!(r.status(), 413, "over the label size cap");
+    // Over the cap: the server stops reading at the cap and answers 413. A
+    // client still writing the rest may see the connection closed under it
+    // instead (a broken pipe while sending the body), which is the same
+    // refusal; either way nothing is stored.
+    match admin.request(reqwest::Method::PUT, &labels_url(frames[0])).body(vec![0u8; 17 << 20]).send().await {
+        Ok(r) => assert_eq!(r.status(), 413, "over the label size cap"),
+        Err(e) => assert!(e.is_request() && !e.is_connect() && !e.is_timeout(), "over the label size cap: {e:?}"),
+    }
+    let stored = admin.get(&labels_url(frames[0])).await.bytes().await.unwrap();
+    let stored = image::load_from_memory(&stored).unwrap().to_luma8();
+    assert!(stored.pixels().all(|p| p.0[0] == 128), "no refused upload left labels behind");
     let r =
         admin.request(reqwest::Method::PUT, &labels_url(999)).body(png_of(&good_labels(&img))).send().await.unwrap();
     assert_eq!(r.status(), 404);

@@ -10,7 +10,8 @@
 //! floor in that form ("planes floor": what a proxy that never leaves
 //! YCbCr pays); detect, track and paint are the step's own stage timings.
 //!
-//! `cargo bench --bench pipeline`. Frames are synthetic scenes (hat
+//! `cargo bench --bench pipeline [-- 640x480 ...]` (sizes to run; all by
+//! default). Frames are synthetic scenes (hat
 //! wearers walking in a cluttered lab, sensor noise) through JPEG at camera
 //! quality, at 640x480, 1280x720 and 1920x1080, with 1 and 3 wearers.
 //! Every figure is a median with its spread (10th-90th percentile) and a
@@ -269,9 +270,13 @@ fn main() {
          operation in turn (interleaved), so drift moves a figure and its floor together"
     );
 
+    // `cargo bench --bench pipeline -- 640x480` runs only the scenes whose
+    // size is named (for profiling one size, or a quick A/B run).
+    let sizes: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
     let rows: Vec<Row> = one_core.install(|| {
         [(640, 480, 1), (640, 480, 3), (1280, 720, 1), (1280, 720, 3), (1920, 1080, 1), (1920, 1080, 3)]
             .into_iter()
+            .filter(|(w, h, _)| sizes.is_empty() || sizes.contains(&format!("{w}x{h}")))
             .map(|(w, h, n)| bench_scene(&table, w, h, n))
             .collect()
     });

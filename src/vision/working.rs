@@ -180,8 +180,13 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
                 let b = &y_plane[(rows.end - 1) * ys..][..width];
                 let whole = width / 2;
                 // Two rows, or one row counted twice at an odd bottom edge.
-                for ((m, a), b) in y_means.iter_mut().zip(a.chunks_exact(2)).zip(b.chunks_exact(2)) {
-                    *m = ((u16::from(a[0]) + u16::from(a[1]) + u16::from(b[0]) + u16::from(b[1]) + 2) >> 2) as u8;
+                // Each pair of bytes is read as one u16 and split with a
+                // mask and a shift, which the compiler vectorizes (a pair
+                // of byte loads per pixel it does not).
+                let (a_pairs, b_pairs) = (a.as_chunks::<2>().0, b.as_chunks::<2>().0);
+                for ((m, a), b) in y_means.iter_mut().zip(a_pairs).zip(b_pairs) {
+                    let (a, b) = (u16::from_le_bytes(*a), u16::from_le_bytes(*b));
+                    *m = (((a & 0xFF) + (a >> 8) + (b & 0xFF) + (b >> 8) + 2) >> 2) as u8;
                 }
                 if whole < out_width {
                     y_means[whole] = ((u16::from(a[width - 1]) + u16::from(b[width - 1]) + 1) >> 1) as u8;

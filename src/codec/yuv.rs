@@ -56,16 +56,31 @@ pub fn ycbcr_to_rgb(y: u8, cb: u8, cr: u8) -> [u8; 3] {
 pub fn ycbcr_row_to_rgb(y: &[u8], cb: &[u8], cr: &[u8], rgb: &mut [u8]) {
     // libjpeg's table entries, computed: the same values, and a loop the
     // compiler vectorizes (table lookups are gathers it cannot).
+    //
+    // Each product `fixed(k) · c` is split as `n · c · 2^16 + k' · c` with a
+    // whole `n` and `|k'| < 2^15`, so that the multiplies are of 16-bit
+    // numbers (one SSE2 instruction for eight; a 32-bit multiply is a
+    // sequence of them). The whole part passes the shift unchanged, so the
+    // result is exactly `(fixed(k) · c + HALF) >> 16` (checked against it for
+    // every chroma pair in the tests).
     for (((px, &l), &b), &r) in rgb.chunks_exact_mut(3).zip(y).zip(cb).zip(cr) {
         let (l, b, r) = (i32::from(l), i32::from(b) - 128, i32::from(r) - 128);
-        let red = l + ((fixed(1.402) * r + HALF) >> FRAC_BITS);
-        let green = l + ((-fixed(0.344_14) * b - fixed(0.714_14) * r + HALF) >> FRAC_BITS);
-        let blue = l + ((fixed(1.772) * b + HALF) >> FRAC_BITS);
+        let red = l + r + ((CR_TO_R_FRACTION * r + HALF) >> FRAC_BITS);
+        let green = l - r + ((-CB_TO_G * b + CR_TO_G_FRACTION * r + HALF) >> FRAC_BITS);
+        let blue = l + 2 * b + ((CB_TO_B_FRACTION * b + HALF) >> FRAC_BITS);
         px[0] = red.clamp(0, 255) as u8;
         px[1] = green.clamp(0, 255) as u8;
         px[2] = blue.clamp(0, 255) as u8;
     }
 }
+
+// YCbCr -> RGB (JFIF), as the 16-bit parts of `ycbcr_row_to_rgb`:
+// fixed(1.402) = 2^16 + 26345, -fixed(0.71414) = -2^16 + 18734,
+// fixed(1.772) = 2·2^16 - 14942.
+const CR_TO_R_FRACTION: i32 = fixed(1.402) - (1 << FRAC_BITS);
+const CB_TO_G: i32 = fixed(0.344_14);
+const CR_TO_G_FRACTION: i32 = (1 << FRAC_BITS) - fixed(0.714_14);
+const CB_TO_B_FRACTION: i32 = fixed(1.772) - (2 << FRAC_BITS);
 
 /// One chroma row upsampled as libjpeg does across (9:3:3:1 with the
 /// vertical pass already in `sum`, as `3·this + near` per sample): pixel
@@ -302,6 +317,35 @@ impl Yuv420 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The split products of `ycbcr_row_to_rgb` against the plain ones,
+    /// for every chroma pair (the luma is added after, so this is all).
+    #[test]
+    fn the_split_conversion_is_exactly_libjpegs() {
+        let mut y = vec![0u8; 256];
+        let mut rgb = vec![0u8; 3 * 256];
+        for yv in [0u8, 77, 128, 200, 255] {
+            y.fill(yv);
+            for cb in 0..=255u8 {
+                let cbs = vec![cb; 256];
+                let crs: Vec<u8> = (0..=255u8).collect();
+                ycbcr_row_to_rgb(&y, &cbs, &crs, &mut rgb);
+                for (cr, px) in crs.iter().zip(rgb.chunks_exact(3)) {
+                    let (l, b, r) = (i32::from(yv), i32::from(cb) - 128, i32::from(*cr) - 128);
+                    let want = [
+                        l + ((fixed(1.402) * r + HALF) >> FRAC_BITS),
+                        l + ((-fixed(0.344_14) * b - fixed(0.714_14) * r + HALF) >> FRAC_BITS),
+                        l + ((fixed(1.772) * b + HALF) >> FRAC_BITS),
+                    ]
+                    .map(|v| v.clamp(0, 255) as u8);
+                    assert_eq!(px, want, "Y {yv} Cb {cb} Cr {cr}");
+                }
+            }
+        }
+        for k in [CR_TO_R_FRACTION, CB_TO_G, CR_TO_G_FRACTION, CB_TO_B_FRACTION] {
+            assert!(k.abs() < 1 << 15, "{k} is not a 16-bit factor");
+        }
+    }
 
     #[test]
     fn conversions_round_trip_within_a_step() {

@@ -320,6 +320,18 @@ async fn a_model_made_in_the_browser_masks_the_running_camera() {
     let count = c.find(Locator::Id("upload-frames")).await.unwrap();
     count.clear().await.unwrap();
     count.send_keys("2").await.unwrap();
+    // A file over the upload cap is refused by the page with the reason,
+    // not sent (the server would refuse it unread, and the browser could
+    // see only a reset connection). Sparse: no 65 MiB is written.
+    let huge = dir.join("huge.mjpeg");
+    std::fs::File::create(&huge).unwrap().set_len(65 << 20).unwrap();
+    c.find(Locator::Id("file")).await.unwrap().send_keys(&huge.display().to_string()).await.unwrap();
+    let said = wait_js(&c, "the refusal", "return document.getElementById('status').textContent", |v| {
+        v.as_str().is_some_and(|t| t.contains("over the limit"))
+    })
+    .await;
+    assert!(said.as_str().is_some_and(|t| t.contains("huge.mjpeg is 65.0 MiB, over the limit of 64.0 MiB")), "{said}");
+    assert_eq!(c.execute("return document.querySelectorAll('#frames li').length", vec![]).await.unwrap(), 1);
     c.find(Locator::Id("file")).await.unwrap().send_keys(&capture.display().to_string()).await.unwrap();
     wait_js(&c, "the uploaded frames", "return document.querySelectorAll('#frames li').length", |v| *v == 3).await;
     idle(&c).await;

@@ -94,9 +94,9 @@ pub struct DetectorParams {
     pub edge_min_pixels_fraction: f32,
     /// An extension beyond the paper: detection and tracking run on the
     /// frame shrunk by the largest whole factor up to this that keeps σ_l at
-    /// least 1.5 px and ζ₁ at least 64 px at the smaller size (see
+    /// least 1.5 px and ζ₁ at least 8 px at the smaller size (see
     /// [`crate::vision::working`]); boxes are mapped back rounded outwards.
-    /// Default 8 (2 at 640x480 with the paper's ζ₁, 5 at 1920x1080); 1 runs
+    /// Default 8 (2 at 640x480, 3 or 4 at 1280x720, 5 or 6 at 1920x1080); 1 runs
     /// them at the frame's own size, as the paper does.
     pub max_downscale: u32,
 }

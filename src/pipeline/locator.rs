@@ -192,7 +192,10 @@ mod tests {
         let mut full = locator(1, false);
         let mut small = locator(8, false);
         assert_eq!(full.working_factor(1280, 720), 1);
-        assert_eq!(small.working_factor(1280, 720), 3);
+        // σ 6.4 px at 1280x720 allows 4 (6.4 / 5 < 1.5); ζ₁ 900 px does too.
+        let factor = small.working_factor(1280, 720);
+        assert_eq!(factor, 4);
+        let f = factor as f32;
         let want = full.locate(&image, None);
         let got = small.locate(&image, None);
         assert_eq!(want.detections.len(), 4, "{:?}", want.detections);
@@ -200,7 +203,7 @@ mod tests {
         for (g, w) in got.detections.iter().zip(&want.detections) {
             assert!(contains(&g.bbox, &w.bbox), "{:?} does not cover {:?}", g.bbox, w.bbox);
             // Rounded outwards by at most a block and the margin on each side.
-            assert!(g.bbox.w - w.bbox.w <= 2.0 * (3.0 + 2.0) && g.bbox.h - w.bbox.h <= 10.0, "{g:?} vs {w:?}");
+            assert!(g.bbox.w - w.bbox.w <= 2.0 * (f + 2.0) && g.bbox.h - w.bbox.h <= 2.0 * (f + 2.0), "{g:?} vs {w:?}");
             // Pixel counts are in the frame's pixels.
             assert!((g.pixels as f32 / w.pixels as f32 - 1.0).abs() < 0.25, "{g:?} vs {w:?}");
         }
@@ -229,14 +232,14 @@ mod tests {
 
     #[test]
     fn small_markers_keep_the_full_resolution() {
-        // ζ₁ = 20 px at 640x480 is 135 px at 1920x1080: a factor of 2 would leave 34 < 64.
+        // ζ₁ = 4 px at 640x480 is 27 px at 1920x1080: a factor of 2 would leave 6.75 < 8.
         let params = Params {
-            detector: DetectorParams { min_marker_pixels: Some(20.0), ..DetectorParams::default() },
+            detector: DetectorParams { min_marker_pixels: Some(4.0), ..DetectorParams::default() },
             ..Params::default()
         };
         let l = MarkerLocator::new(yellow_table(), params, MarkerPreset::Hat.mapping(), false, 1).unwrap();
         assert_eq!(l.working_factor(1920, 1080), 1);
-        assert_eq!(locator(8, false).working_factor(1920, 1080), 5);
+        assert_eq!(locator(8, false).working_factor(1920, 1080), 6);
         assert_eq!(locator(8, false).working_factor(640, 480), 2);
     }
 }

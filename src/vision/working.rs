@@ -19,11 +19,21 @@
 //! * σ_l at the working size at least [`MIN_WORKING_SIGMA_PX`], so the
 //!   blur, not the block mean, still sets what the classifier sees; and
 //! * ζ₁ (the smallest marker, in pixels) at the working size at least
-//!   [`MIN_WORKING_MARKER_PX`], so the smallest marker the camera is set
-//!   up for still has a shape that ζ₂, ζ₃ and the fill test can judge.
+//!   [`MIN_WORKING_MARKER_PX`], so that a pixel count can still be
+//!   compared with ζ₁ and a box still has sides of a few pixels.
 //!
-//! A camera set up for small markers (ζ₁ from labelled training frames)
-//! therefore keeps its full resolution, whatever its frame size.
+//! The first rule is what keeps the η map: detail finer than σ_l is gone
+//! at either size. The second is only a floor, and a low one on purpose.
+//! A marker near ζ₁ is smaller than the blur's footprint (ζ₁ is 37.5 px,
+//! a 6x6 hat, for a model labelled with a small or cut-off hat, where
+//! the blur is 3.7 px), so at full size too its component is the blur's
+//! blob, not the hat's outline: ζ₂, ζ₃ and the fill test judge the same
+//! round blob at either size. An earlier floor of 64 px kept every such
+//! camera at full resolution, at every frame size (every model of the
+//! evaluation suite, and the yellow real footage set's): their markers
+//! were found *less* well there (fewer face pixels covered on the suite
+//! and on the real footage sets upscaled to camera sizes;
+//! docs/benchmarks.md), at up to nine times the detection cost.
 //!
 //! **Rounded outwards.** A marker box found at the working size is mapped
 //! back to the frame as `s` times its edges, then grown by `s − 1` pixels on
@@ -38,8 +48,9 @@ use rayon::prelude::*;
 
 /// The blur's σ at the working size must stay at least this, pixels.
 pub const MIN_WORKING_SIGMA_PX: f32 = 1.5;
-/// ζ₁ at the working size must stay at least this, pixels.
-pub const MIN_WORKING_MARKER_PX: f32 = 64.0;
+/// ζ₁ at the working size must stay at least this, pixels (a 3x3 blob;
+/// see the module docs for why this is low).
+pub const MIN_WORKING_MARKER_PX: f32 = 8.0;
 /// Largest shrink factor `max_downscale` may allow.
 pub const MAX_DOWNSCALE: u32 = 16;
 
@@ -403,10 +414,14 @@ mod tests {
     fn the_factor_keeps_the_blur_and_the_smallest_marker_resolved() {
         // 640x480 defaults: σ 3.7 px, ζ₁ 300 px.
         assert_eq!(working_factor(3.7, 300.0, 8), 2);
-        // 1920x1080: σ 9.6 px, ζ₁ 2025 px; ζ₁ limits to 5 (2025 / 36 < 64).
-        assert_eq!(working_factor(9.6, 2025.0, 8), 5);
-        // Small labelled markers keep full resolution.
-        assert_eq!(working_factor(9.6, 100.0, 8), 1);
+        // 1920x1080: σ 9.6 px, ζ₁ 2025 px; σ limits to 6 (9.6 / 7 < 1.5).
+        assert_eq!(working_factor(9.6, 2025.0, 8), 6);
+        // A calibrated model's smallest ζ₁ (37.5 px at 640x480, 253 px at
+        // 1920x1080): ζ₁ limits to 2 and 5 (253 / 36 < 8).
+        assert_eq!(working_factor(3.7, 37.5, 8), 2);
+        assert_eq!(working_factor(9.6, 253.0, 8), 5);
+        // Markers of a few pixels keep full resolution (20 / 4 < 8).
+        assert_eq!(working_factor(9.6, 20.0, 8), 1);
         // A weak blur keeps full resolution.
         assert_eq!(working_factor(2.0, 5000.0, 8), 1);
         // The configured cap wins, and 0 means 1.

@@ -35,9 +35,10 @@ use respectful::pipeline::{FaceLocator, LocatorSlot, MarkerLocator, MaskStep, Pi
 use respectful::sim::palette::HAT_YELLOW;
 use respectful::sim::scenarios::{Cast, Walk};
 use respectful::sim::script::{BackgroundStyle, MarkerSpec, SceneScript};
-use respectful::sim::training::labeled_samples;
+use respectful::sim::training::labeled_images;
 use respectful::sim::{CAMERA_JPEG_QUALITY, Scene};
-use respectful::vision::{EtaTable, TrainOptions, train};
+use respectful::vision::EtaTable;
+use respectful::vision::calibrate::{CalibrateOptions, calibrate};
 use std::hint::black_box;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -259,12 +260,23 @@ fn main() {
     );
     let t = Instant::now();
     let training = Scene::new(script(640, 480, 3, 0x5EED), 0x5EED).expect("valid script");
-    let blur = DetectorParams::default().blur_sigma_px;
     let indices: Vec<u32> = (0..FRAMES).step_by(3).collect();
-    let samples = labeled_samples(&training, &indices, codec, Some(CAMERA_JPEG_QUALITY), blur).expect("samples");
-    let (model, _) = train(&samples, &TrainOptions::default(), |_| {}).expect("trainable");
+    // Trained as `respectful train` and the admin page train (calibrated:
+    // the model records its labelled markers' sizes, which set ζ₁ and so
+    // the working factor), so the step is the one a deployed camera runs.
+    let images = labeled_images(&training, &indices, codec, Some(CAMERA_JPEG_QUALITY)).expect("labelled frames");
+    let model = calibrate(&images, &CalibrateOptions::default(), |_, _| {}, |_| {}).expect("trainable").model;
+    let zeta1 = DetectorParams::default().with_marker_sizes(model.marker_sizes()).zeta1_px();
+    match model.marker_sizes() {
+        Some(m) => println!(
+            "model: {} labelled markers recovered, the smallest {:.0} px at 640x480: ζ₁ {zeta1:.1} px (the paper's: 300)",
+            m.markers,
+            m.min_area_fraction * 640.0 * 480.0
+        ),
+        None => println!("model: no labelled marker sizes, ζ₁ the paper's {zeta1:.1} px at 640x480"),
+    }
     let table = Arc::new(EtaTable::build(Arc::new(model), DetectorParams::default().eta_threshold).expect("table"));
-    println!("model trained and eta table built in {:.1} s (not timed below)", t.elapsed().as_secs_f64());
+    println!("model calibrated and eta table built in {:.1} s (not timed below)", t.elapsed().as_secs_f64());
     println!(
         "ms per frame: median over {FRAMES} frames x {PASSES} passes; each frame goes through the step and each codec \
          operation in turn (interleaved), so drift moves a figure and its floor together"

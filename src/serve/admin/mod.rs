@@ -198,6 +198,22 @@ async fn no_store_layer(request: axum::extract::Request, next: middleware::Next)
     r
 }
 
+/// A refusal of a request that carried a body closes the connection
+/// (`Connection: close`). The body may be unread: a body over its cap is
+/// refused at the cap, a request without a login before its body is read.
+/// Left open, the client would send its next request on a connection
+/// the server is about to drop, or still holding the rest of the body,
+/// and see it fail with no answer.
+async fn close_after_refused_body(request: axum::extract::Request, next: middleware::Next) -> Response {
+    let has_body = request.headers().contains_key(header::TRANSFER_ENCODING)
+        || request.headers().get(header::CONTENT_LENGTH).and_then(|v| v.to_str().ok()).is_some_and(|v| v.trim() != "0");
+    let mut r = next.run(request).await;
+    if has_body && (r.status().is_client_error() || r.status().is_server_error()) {
+        r.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
+    }
+    r
+}
+
 /// Every admin route, behind [`auth::require_admin`]. Merged into the
 /// viewer router *after* its viewer-login layer, so only the admin check
 /// applies here.
@@ -225,6 +241,7 @@ pub fn router(state: Arc<AppState>) -> Router<Arc<AppState>> {
         .route("/admin/{*rest}", axum::routing::any(h::unknown))
         .layer(middleware::from_fn(no_store_layer))
         .layer(middleware::from_fn_with_state(state, auth::require_admin))
+        .layer(middleware::from_fn(close_after_refused_body))
 }
 
 /// What is mounted under `/admin` when there is no admin area: 404 for

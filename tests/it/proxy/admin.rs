@@ -227,6 +227,14 @@ async fn anonymous_clients_and_viewers_reach_no_admin_route() {
         let r = admin.request(method.clone(), &path).send().await.unwrap();
         assert!(![401, 403, 429].contains(&r.status().as_u16()), "{method} {path} as admin: {}", r.status());
     }
+    // A refused request with a body (maybe unread) closes its connection;
+    // one without a body keeps it.
+    let connection = |r: &reqwest::Response| r.headers().get("connection").map(|v| v.as_bytes().to_vec());
+    let r = anonymous.request(reqwest::Method::PUT, &format!("{API}/frames/1/labels.png")).body(vec![0u8; 4096]);
+    let r = r.send().await.unwrap();
+    assert_eq!((r.status().as_u16(), connection(&r)), (401, Some(b"close".to_vec())));
+    let r = anonymous.get(&format!("{API}/frames/1/labels.png")).await;
+    assert_eq!((r.status().as_u16(), connection(&r)), (401, None));
     // An admin request that changes something without the CSRF header.
     let r =
         proxy.client.post(proxy.url(&format!("{API}/grab"))).basic_auth(ADMIN.0, Some(ADMIN.1)).send().await.unwrap();
@@ -352,9 +360,13 @@ async fn the_labelling_loop_through_the_api_never_leaks_a_raw_pixel_to_viewers()
     // Over the cap: the server stops reading at the cap and answers 413. A
     // client still writing the rest may see the connection closed under it
     // instead (a broken pipe while sending the body), which is the same
-    // refusal; either way nothing is stored.
+    // refusal; either way nothing is stored. The answer closes the
+    // connection, so the client does not send its next request on it.
     match admin.request(reqwest::Method::PUT, &labels_url(frames[0])).body(vec![0u8; 17 << 20]).send().await {
-        Ok(r) => assert_eq!(r.status(), 413, "over the label size cap"),
+        Ok(r) => {
+            assert_eq!(r.status(), 413, "over the label size cap");
+            assert_eq!(r.headers().get("connection").map(|v| v.as_bytes()), Some(&b"close"[..]));
+        }
         Err(e) => assert!(e.is_request() && !e.is_connect() && !e.is_timeout(), "over the label size cap: {e:?}"),
     }
     let stored = admin.get(&labels_url(frames[0])).await.bytes().await.unwrap();

@@ -41,9 +41,10 @@ use respectful::masking::{HoldReason, MaskedFrame};
 use respectful::metrics::Metrics;
 use respectful::params::DetectorParams;
 use respectful::pipeline::{FaceLocator, LocatorSlot, MarkerLocator, MaskStep};
-use respectful::sim::training::train_on_scenario;
+use respectful::sim::training::labeled_images;
 use respectful::sim::{CAMERA_JPEG_QUALITY, scenario};
-use respectful::vision::{EtaTable, TrainOptions};
+use respectful::vision::EtaTable;
+use respectful::vision::calibrate::{CalibrateOptions, calibrate};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -526,7 +527,11 @@ fn main() {
     println!("respectful proxy benchmark: {cores} cores, load average before: {}", loadavg());
     let t = Instant::now();
     let s = scenario("crossing").expect("the crossing scenario");
-    let (model, _) = train_on_scenario(&s, default_codec(), &TrainOptions::default()).expect("trainable");
+    // Calibrated as `respectful train` does: the labelled markers' sizes
+    // set ζ₁ and so the working factor, as on a deployed camera.
+    let images = labeled_images(&s.training_scene(), &s.training_indices(), default_codec(), Some(CAMERA_JPEG_QUALITY))
+        .expect("labelled frames");
+    let model = calibrate(&images, &CalibrateOptions::default(), |_, _| {}, |_| {}).expect("trainable").model;
     let table = Arc::new(EtaTable::build(Arc::new(model), DetectorParams::default().eta_threshold).expect("table"));
     let clip: Vec<Bytes> = (0..CLIP_FRAMES)
         .map(|i| {
@@ -536,7 +541,7 @@ fn main() {
         .collect();
     let mean_kb = clip.iter().map(Bytes::len).sum::<usize>() as f64 / clip.len() as f64 / 1024.0;
     println!(
-        "model from the crossing scenario's training clip, {} pre-encoded 640x480 frames of ~{mean_kb:.0} KiB \
+        "model calibrated on the crossing scenario's training clip, {} pre-encoded 640x480 frames of ~{mean_kb:.0} KiB \
          (q{CAMERA_JPEG_QUALITY}), ready in {:.1} s",
         clip.len(),
         t.elapsed().as_secs_f64()

@@ -30,7 +30,8 @@
 //! blob, not the hat's outline: ζ₂, ζ₃ and the fill test judge the same
 //! round blob at either size. An earlier floor of 64 px kept every such
 //! camera at full resolution, at every frame size (every model of the
-//! evaluation suite, and the yellow real footage set's): their markers
+//! evaluation suite, and the yellow real footage set's once upscaled to
+//! a camera's size): their markers
 //! were found *less* well there (fewer face pixels covered on the suite
 //! and on the real footage sets upscaled to camera sizes;
 //! docs/benchmarks.md), at up to nine times the detection cost.

@@ -260,10 +260,11 @@ pub fn effective_zeta_lines(
         params.effective_zeta(sizes, width, height).iter().map(|v| format!("{v} at {width}x{height}")).collect();
     if let Some(s) = sizes {
         lines.push(format!(
-            "model labels: {} markers found, {:.3}%..{:.3}% of the frame area, aspect {:.2}..{:.2}",
+            "model labels: {} markers found, {:.3}%..{:.3}% of the frame area (zeta_1 follows {:.3}%), aspect {:.2}..{:.2}",
             s.markers,
             100.0 * s.min_area_fraction,
             100.0 * s.max_area_fraction,
+            100.0 * s.zeta1_area_fraction(),
             s.min_aspect,
             s.max_aspect
         ));

@@ -211,11 +211,12 @@ fn run_labels(args: &TrainArgs) -> anyhow::Result<()> {
     }
     match calibration.marker_sizes.as_ref().and_then(|s| s.zeta().map(|z| (s, z))) {
         Some((s, z)) => println!(
-            "labelled marker sizes: {} found, area {:.3}%..{:.3}% of the frame, aspect {:.2}..{:.2}; \
-             detector defaults at 640x480: zeta_1 = {:.0} px, zeta_2 = {:.2}, zeta_3 = {:.2}",
+            "labelled marker sizes: {} found, area {:.3}%..{:.3}% of the frame (zeta_1 follows {:.3}%), \
+             aspect {:.2}..{:.2}; detector defaults at 640x480: zeta_1 = {:.0} px, zeta_2 = {:.2}, zeta_3 = {:.2}",
             s.markers,
             100.0 * s.min_area_fraction,
             100.0 * s.max_area_fraction,
+            100.0 * s.zeta1_area_fraction(),
             s.min_aspect,
             s.max_aspect,
             z.min_marker_pixels,

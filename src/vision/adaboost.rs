@@ -16,9 +16,10 @@ use std::path::Path;
 pub const MODEL_FORMAT: &str = "respectful-marker-model";
 /// The newest model file version this build reads and the one it writes.
 /// Version 2 added the labelled markers' sizes (`marker_sizes`) and the
-/// trainer's figures on the labels (`training.figures`); version 1 files
-/// (neither) are still read.
-pub const MODEL_VERSION: u32 = 2;
+/// trainer's figures on the labels (`training.figures`); version 3 the
+/// low quantile of the markers' sizes that ζ₁ follows
+/// (`marker_sizes.low_area_fraction`). Older files are still read.
+pub const MODEL_VERSION: u32 = 3;
 /// The oldest model file version this build reads.
 pub const MIN_MODEL_VERSION: u32 = 1;
 /// Cap on the size of a model file, bytes. A 20-stump model is about 3 KiB.
@@ -299,6 +300,10 @@ impl Model {
             let reason = "`marker_sizes`, `bias` and `training.figures` need model file version 2".into();
             return Err(ModelError::Invalid { path: path.into(), reason });
         }
+        if file.version < 3 && file.marker_sizes.is_some_and(|m| m.low_area_fraction.is_some()) {
+            let reason = "`marker_sizes.low_area_fraction` needs model file version 3".into();
+            return Err(ModelError::Invalid { path: path.into(), reason });
+        }
         Model::new(file.features, file.blur_sigma_px, file.stumps, file.training)
             .and_then(|m| m.with_bias(file.bias))
             .map(|m| m.with_marker_sizes(file.marker_sizes))
@@ -398,7 +403,7 @@ mod tests {
         assert!(matches!(err, ModelError::WrongFormat { found: None, .. }), "{err}");
         let err = Model::from_json("{\n\"format\": 3", "x.json").unwrap_err().to_string();
         assert_eq!(err, "x.json: line 2, column 11: EOF while parsing an object");
-        let future = good.replace("\"version\": 2", "\"version\": 7");
+        let future = good.replace(&format!("\"version\": {MODEL_VERSION}"), "\"version\": 7");
         let err = Model::from_json(&future, "x.json").unwrap_err().to_string();
         assert!(err.contains("version 7 is not supported"), "{err}");
         let bad_pol = good.replacen("\"polarity\": 1", "\"polarity\": 3", 1);
@@ -420,6 +425,23 @@ mod tests {
         let outside = good.replace("\"features\": \"all\"", "\"features\": \"rgb\"");
         let err = Model::from_json(&outside, "x.json").unwrap_err().to_string();
         assert!(err.contains("outside feature set rgb"), "{err}");
+    }
+
+    #[test]
+    fn marker_sizes_round_trip_and_older_versions_keep_their_zeta1() {
+        let sizes = MarkerSizes::from_measurements(&[(0.002, 1.5); 60]).unwrap();
+        let m = yellow_model().with_marker_sizes(Some(sizes));
+        let text = m.to_json();
+        assert!(text.contains("\"low_area_fraction\""), "{text}");
+        assert_eq!(Model::from_json(&text, "m.json").unwrap(), m);
+        // Version 2 had no quantile: such a file is refused with it, read without it.
+        let v2 = text.replace(&format!("\"version\": {MODEL_VERSION}"), "\"version\": 2");
+        let err = Model::from_json(&v2, "m.json").unwrap_err().to_string();
+        assert!(err.contains("`marker_sizes.low_area_fraction` needs model file version 3"), "{err}");
+        let v2 = v2.replace("\"low_area_fraction\": 0.002,", "");
+        let old = Model::from_json(&v2, "m.json").unwrap();
+        assert_eq!(old.marker_sizes().unwrap().low_area_fraction, None);
+        assert_eq!(old.marker_sizes().unwrap().zeta1_area_fraction(), 0.002);
     }
 
     #[test]

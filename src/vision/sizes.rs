@@ -16,10 +16,25 @@
 use crate::params::{PAPER_MAX_ASPECT, PAPER_MIN_ASPECT, PAPER_MIN_MARKER_PIXELS, REFERENCE_HEIGHT, REFERENCE_WIDTH};
 use serde::{Deserialize, Serialize};
 
-/// ζ₁ is this fraction of the smallest recovered labelled marker: markers
-/// in use are seen smaller than the labelled ones (farther away, partly
-/// hidden), and a missed face is worse than an extra ellipse.
+/// ζ₁ is this fraction of the small end of the recovered labelled markers
+/// ([`MarkerSizes::low_area_fraction`]): markers in use are seen smaller
+/// than the labelled ones (farther away, partly hidden), and a missed face
+/// is worse than an extra ellipse.
 pub const ZETA1_MARGIN: f32 = 0.5;
+/// The small end of the labelled markers that ζ₁ follows: this quantile of
+/// their areas, so that below 50 markers it is the smallest, and one in 50
+/// may be smaller without moving ζ₁.
+///
+/// Why not the smallest: among a few hundred labelled markers there are
+/// almost always fragments: a hat cut by the frame edge, or mostly hidden,
+/// whose component is a few dozen pixels. With the smallest, one such
+/// fragment put ζ₁ at its floor for the whole camera, and the detector
+/// then took every speck of marker color for a marker. Measured on the
+/// evaluation suite (`respectful eval --suite`, seeds 0-2; docs/benchmarks.md):
+/// this quantile cut the frames with a false positive from 51-52% to 34-35%
+/// and the missed faces from 345 to 326, with the face pixels left visible
+/// unchanged or lower; 0.05 missed more faces than the smallest did.
+pub const ZETA1_QUANTILE: f64 = 0.02;
 /// ζ₁ derived from labels stays within this factor of the paper's value
 /// (scaled to the frame) either way: a handful of labels must not make the
 /// detector accept single pixels or reject ordinary markers.
@@ -42,6 +57,12 @@ pub struct MarkerSizes {
     /// Pixels of the smallest recovered marker's component, as a fraction
     /// of its frame's area.
     pub min_area_fraction: f64,
+    /// The [`ZETA1_QUANTILE`] quantile of the same, which ζ₁ follows (the
+    /// smallest when fewer than 50 markers were found). Absent from model
+    /// files before version 3, whose ζ₁ follows the smallest as it did
+    /// when they were trained; train again to use it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub low_area_fraction: Option<f64>,
     /// Median of the same.
     pub median_area_fraction: f64,
     /// Largest of the same.
@@ -73,6 +94,7 @@ impl MarkerSizes {
         Some(Self {
             markers: found.len(),
             min_area_fraction: areas[0],
+            low_area_fraction: Some(quantile_low(&areas, ZETA1_QUANTILE)),
             median_area_fraction: areas[areas.len() / 2],
             max_area_fraction: areas[areas.len() - 1],
             min_aspect: aspects.clone().fold(f32::INFINITY, f32::min),
@@ -80,11 +102,18 @@ impl MarkerSizes {
         })
     }
 
+    /// The area fraction ζ₁ follows: [`MarkerSizes::low_area_fraction`],
+    /// or the smallest for a model file that predates it.
+    pub fn zeta1_area_fraction(&self) -> f64 {
+        self.low_area_fraction.unwrap_or(self.min_area_fraction)
+    }
+
     /// ζ₁, ζ₂, ζ₃ at the 640x480 reference, or `None` when fewer than
     /// [`MIN_MARKERS_FOR_SIZES`] markers were measured.
     pub fn zeta(&self) -> Option<Zeta> {
-        let sane = self.min_area_fraction.is_finite()
-            && self.min_area_fraction > 0.0
+        let low = self.zeta1_area_fraction();
+        let sane = low.is_finite()
+            && low > 0.0
             && self.min_aspect.is_finite()
             && self.max_aspect.is_finite()
             && self.min_aspect > 0.0;
@@ -92,12 +121,20 @@ impl MarkerSizes {
             return None;
         }
         let ref_area = REFERENCE_WIDTH as f64 * REFERENCE_HEIGHT as f64;
-        let z1 = (ZETA1_MARGIN as f64 * self.min_area_fraction * ref_area) as f32;
+        let z1 = (ZETA1_MARGIN as f64 * low * ref_area) as f32;
         let z1 = z1.clamp(PAPER_MIN_MARKER_PIXELS / ZETA1_MAX_FACTOR, PAPER_MIN_MARKER_PIXELS * ZETA1_MAX_FACTOR);
         let z2 = (self.min_aspect / ASPECT_MARGIN).clamp(PAPER_MIN_ASPECT, 1.0);
         let z3 = (self.max_aspect * ASPECT_MARGIN).clamp(1.0, PAPER_MAX_ASPECT);
         Some(Zeta { min_marker_pixels: z1, min_aspect: z2, max_aspect: z3 })
     }
+}
+
+/// The `q` quantile of ascending `sorted` (not empty) by the lower rank:
+/// the value at index `floor(n·q)`, so at least `floor(n·q)` values lie
+/// below it and it is the smallest while `n·q < 1`.
+fn quantile_low(sorted: &[f64], q: f64) -> f64 {
+    let rank = (sorted.len() as f64 * q).floor() as usize;
+    sorted[rank.min(sorted.len() - 1)]
 }
 
 #[cfg(test)]
@@ -119,5 +156,32 @@ mod tests {
         // Too few markers say nothing.
         assert!(MarkerSizes::from_measurements(&[(0.01, 1.0), (0.01, 1.0)]).unwrap().zeta().is_none());
         assert!(MarkerSizes::from_measurements(&[]).is_none());
+    }
+
+    #[test]
+    fn a_few_labelled_fragments_do_not_set_zeta1() {
+        // 100 hats of 0.2% of the frame, two of them cut to fragments.
+        let mut found = vec![(0.002, 1.5); 98];
+        found.extend([(2e-5, 1.0), (5e-5, 1.0)]);
+        let s = MarkerSizes::from_measurements(&found).unwrap();
+        assert_eq!((s.min_area_fraction, s.low_area_fraction), (2e-5, Some(0.002)));
+        assert!((s.zeta().unwrap().min_marker_pixels - 307.2).abs() < 0.01);
+        // A third fragment is more than one in 50: ζ₁ follows it.
+        found[0] = (1e-4, 1.0);
+        let s = MarkerSizes::from_measurements(&found).unwrap();
+        assert_eq!(s.low_area_fraction, Some(1e-4));
+        // Below 50 markers the smallest decides.
+        let s = MarkerSizes::from_measurements(&found[..49]).unwrap();
+        assert_eq!(s.low_area_fraction, Some(s.min_area_fraction));
+        // A model file from before the quantile keeps the smallest.
+        let old = MarkerSizes { low_area_fraction: None, ..MarkerSizes::from_measurements(&found).unwrap() };
+        assert_eq!(old.zeta().unwrap().min_marker_pixels, 37.5);
+    }
+
+    #[test]
+    fn the_quantile_is_the_lower_rank() {
+        let v: Vec<f64> = (0..10).map(f64::from).collect();
+        assert_eq!([0.0, 0.02, 0.1, 0.5, 1.0].map(|q| quantile_low(&v, q)), [0.0, 0.0, 1.0, 5.0, 9.0]);
+        assert_eq!(quantile_low(&[3.0], 0.5), 3.0);
     }
 }

@@ -92,6 +92,13 @@ pub struct DetectorParams {
     /// and its wearer's face is often still in view. Default 0.5; 1 gives
     /// the paper's behaviour.
     pub edge_min_pixels_fraction: f32,
+    /// ζ₁ for components touching the frame's edge, before
+    /// `edge_min_pixels_fraction`, pixels at 640x480. Not a configuration
+    /// key: [`DetectorParams::with_marker_sizes`] sets it from the model's
+    /// smallest labelled marker when it derives ζ₁ (see
+    /// [`crate::vision::sizes`]); unset, the edge uses ζ₁.
+    #[serde(skip)]
+    pub edge_min_marker_pixels: Option<f32>,
     /// An extension beyond the paper: detection and tracking run on the
     /// frame shrunk by the largest whole factor up to this that keeps σ_l at
     /// least 1.5 px and ζ₁ at least 8 px at the smaller size (see
@@ -111,6 +118,7 @@ impl Default for DetectorParams {
             max_aspect: None,
             min_fill: 0.2,
             edge_min_pixels_fraction: 0.5,
+            edge_min_marker_pixels: None,
             max_downscale: 8,
         }
     }
@@ -198,6 +206,13 @@ impl DetectorParams {
     pub fn zeta1_px(&self) -> f32 {
         self.min_marker_pixels.unwrap_or(PAPER_MIN_MARKER_PIXELS)
     }
+
+    /// The least pixels of a component touching the frame's edge, at
+    /// 640x480: `edge_min_pixels_fraction` of the edge's ζ₁ (never above ζ₁).
+    pub fn edge_min_px(&self) -> f32 {
+        let z1 = self.zeta1_px();
+        self.edge_min_marker_pixels.map_or(z1, |e| e.min(z1)) * self.edge_min_pixels_fraction
+    }
     /// ζ₂: the set value, else the paper's.
     pub fn zeta2(&self) -> f32 {
         self.min_aspect.unwrap_or(PAPER_MIN_ASPECT)
@@ -213,7 +228,10 @@ impl DetectorParams {
     /// apply through [`Self::zeta1_px`] and friends).
     pub fn with_marker_sizes(mut self, sizes: Option<&MarkerSizes>) -> Self {
         if let Some(z) = sizes.and_then(MarkerSizes::zeta) {
-            self.min_marker_pixels = self.min_marker_pixels.or(Some(z.min_marker_pixels));
+            if self.min_marker_pixels.is_none() {
+                self.min_marker_pixels = Some(z.min_marker_pixels);
+                self.edge_min_marker_pixels = Some(z.edge_min_marker_pixels);
+            }
             self.min_aspect = self.min_aspect.or(Some(z.min_aspect));
             self.max_aspect = self.max_aspect.or(Some(z.max_aspect));
         }
@@ -385,6 +403,7 @@ impl Params {
             detector: DetectorParams {
                 blur_sigma_px: d.blur_sigma_px * k,
                 min_marker_pixels: Some(d.zeta1_px() * k * k),
+                edge_min_marker_pixels: d.edge_min_marker_pixels.map(|e| e * k * k),
                 min_aspect: Some(d.zeta2()),
                 max_aspect: Some(d.zeta3()),
                 ..d
@@ -574,6 +593,19 @@ mod tests {
         assert!((resolved.zeta1_px() - 307.2).abs() < 0.01);
         // The paper's variant ignores the labels.
         assert_eq!(DetectorParams::paper().with_marker_sizes(Some(&sizes)).zeta1_px(), 300.0);
+        // The edge follows the smallest labelled marker when ζ₁ comes from
+        // the labels, scaled like ζ₁; a configured ζ₁ holds at the edge too.
+        let mut found = vec![(0.002, 1.5); 60];
+        found.push((3e-4, 1.0));
+        let sizes = MarkerSizes::from_measurements(&found).unwrap();
+        let labelled = DetectorParams::default().with_marker_sizes(Some(&sizes));
+        assert!((labelled.zeta1_px() - 307.2).abs() < 0.01, "{labelled:?}");
+        assert!((labelled.edge_min_px() - 0.5 * 46.08).abs() < 0.01, "{labelled:?}");
+        let half = Params { detector: labelled, ..Params::default() }.scaled_to(320, 240).detector;
+        assert!((half.edge_min_px() - 0.5 * 46.08 / 4.0).abs() < 0.01, "{half:?}");
+        let configured = DetectorParams { min_marker_pixels: Some(200.0), ..DetectorParams::default() };
+        let configured = configured.with_marker_sizes(Some(&sizes));
+        assert_eq!((configured.zeta1_px(), configured.edge_min_px()), (200.0, 100.0));
     }
 
     #[test]

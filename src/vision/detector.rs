@@ -11,6 +11,10 @@
 //! [`DetectorParams::edge_min_pixels_fraction`] of ζ₁ of a component that
 //! touches the frame's edge, another extension: the frame cuts such a
 //! marker, and its wearer's face may still be in view (1 turns it off).
+//! When ζ₁ comes from the model's labels, the edge's ζ₁ comes from the
+//! smallest labelled marker, not from the low quantile ζ₁ follows
+//! ([`crate::vision::sizes`]): the labels' smallest markers are mostly
+//! ones the frame cut.
 //!
 //! **Blur sigma.** The blur must be the one the model was trained with, so
 //! it comes from [`Model::blur_sigma_px`]; [`DetectorParams::blur_sigma_px`]
@@ -198,8 +202,8 @@ pub(crate) enum Verdict {
 pub(crate) fn judge(c: &Component, scaled: &DetectorParams, width: u32, height: u32) -> Verdict {
     let b = c.bounds;
     let at_edge = b.x0 == 0 || b.y0 == 0 || b.x1 >= width || b.y1 >= height;
-    let fraction = if at_edge { scaled.edge_min_pixels_fraction } else { 1.0 };
-    if (c.pixels as f32) < scaled.zeta1_px() * fraction {
+    let min_px = if at_edge { scaled.edge_min_px() } else { scaled.zeta1_px() };
+    if (c.pixels as f32) < min_px {
         return Verdict::TooSmall;
     }
     let aspect = b.width() as f32 / b.height() as f32;
@@ -290,6 +294,31 @@ mod tests {
         assert!((150..300).contains(&px), "{px} pixels: between half of ζ₁ and ζ₁");
         let mut paper = Detector::with_table(yellow_table(), DetectorParams::paper()).unwrap();
         assert!(paper.detect(&at_edge).detections.is_empty());
+    }
+
+    #[test]
+    fn the_edge_follows_the_smallest_labelled_marker() {
+        // Labels of 98 hats and two fragments: ζ₁ follows the hats, the
+        // edge the smallest fragment (floored at 37.5 px).
+        let mut found = vec![(0.002, 1.5); 98];
+        found.extend([(2e-5, 1.0), (5e-5, 1.0)]);
+        let sizes = crate::vision::MarkerSizes::from_measurements(&found).unwrap();
+        let params = DetectorParams::default().with_marker_sizes(Some(&sizes));
+        assert!((params.zeta1_px() - 307.2).abs() < 0.01 && params.edge_min_px() == 37.5 * 0.5, "{params:?}");
+        let mut det = Detector::with_table(yellow_table(), params).unwrap();
+        // A 5x5 block: well under ζ₁ in the middle, a marker at the edge;
+        // with ζ₁ alone at the edge (half of 307 px), not one.
+        let mut inside = RgbImage::from_pixel(640, 480, GRAY);
+        fill(&mut inside, 300, 200, 5, 5, YELLOW);
+        let mut at_edge = RgbImage::from_pixel(640, 480, GRAY);
+        fill(&mut at_edge, 0, 200, 5, 5, YELLOW);
+        assert!(det.detect(&inside).detections.is_empty());
+        let out = det.detect(&at_edge);
+        assert_eq!(out.detections.len(), 1, "{:?}", out.rejected);
+        assert!(out.detections[0].pixels < 150, "{:?}", out.detections[0]);
+        let mut no_edge =
+            Detector::with_table(yellow_table(), DetectorParams { edge_min_marker_pixels: None, ..params }).unwrap();
+        assert!(no_edge.detect(&at_edge).detections.is_empty());
     }
 
     #[test]

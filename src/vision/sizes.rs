@@ -77,6 +77,11 @@ pub struct MarkerSizes {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Zeta {
     pub min_marker_pixels: f32,
+    /// ζ₁ for a component touching the frame's edge (before
+    /// `edge_min_pixels_fraction`): from the smallest labelled marker,
+    /// which is usually one the frame's edge cut, so a wearer leaving the
+    /// frame is still found as the labels showed. At most ζ₁.
+    pub edge_min_marker_pixels: f32,
     pub min_aspect: f32,
     pub max_aspect: f32,
 }
@@ -121,11 +126,15 @@ impl MarkerSizes {
             return None;
         }
         let ref_area = REFERENCE_WIDTH as f64 * REFERENCE_HEIGHT as f64;
-        let z1 = (ZETA1_MARGIN as f64 * low * ref_area) as f32;
-        let z1 = z1.clamp(PAPER_MIN_MARKER_PIXELS / ZETA1_MAX_FACTOR, PAPER_MIN_MARKER_PIXELS * ZETA1_MAX_FACTOR);
+        let zeta1 = |area_fraction: f64| {
+            let z = (ZETA1_MARGIN as f64 * area_fraction * ref_area) as f32;
+            z.clamp(PAPER_MIN_MARKER_PIXELS / ZETA1_MAX_FACTOR, PAPER_MIN_MARKER_PIXELS * ZETA1_MAX_FACTOR)
+        };
+        let z1 = zeta1(low);
+        let z1_edge = zeta1(self.min_area_fraction).min(z1);
         let z2 = (self.min_aspect / ASPECT_MARGIN).clamp(PAPER_MIN_ASPECT, 1.0);
         let z3 = (self.max_aspect * ASPECT_MARGIN).clamp(1.0, PAPER_MAX_ASPECT);
-        Some(Zeta { min_marker_pixels: z1, min_aspect: z2, max_aspect: z3 })
+        Some(Zeta { min_marker_pixels: z1, edge_min_marker_pixels: z1_edge, min_aspect: z2, max_aspect: z3 })
     }
 }
 
@@ -165,7 +174,8 @@ mod tests {
         found.extend([(2e-5, 1.0), (5e-5, 1.0)]);
         let s = MarkerSizes::from_measurements(&found).unwrap();
         assert_eq!((s.min_area_fraction, s.low_area_fraction), (2e-5, Some(0.002)));
-        assert!((s.zeta().unwrap().min_marker_pixels - 307.2).abs() < 0.01);
+        let z = s.zeta().unwrap();
+        assert!((z.min_marker_pixels - 307.2).abs() < 0.01 && z.edge_min_marker_pixels == 37.5, "{z:?}");
         // A third fragment is more than one in 50: ζ₁ follows it.
         found[0] = (1e-4, 1.0);
         let s = MarkerSizes::from_measurements(&found).unwrap();

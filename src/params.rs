@@ -276,6 +276,19 @@ pub fn effective_zeta_lines(
     let sizes = model.and_then(crate::vision::Model::marker_sizes);
     let mut lines: Vec<String> =
         params.effective_zeta(sizes, width, height).iter().map(|v| format!("{v} at {width}x{height}")).collect();
+    let resolved =
+        Params { detector: params.with_marker_sizes(sizes), ..Params::default() }.scaled_to(width, height).detector;
+    let from = if resolved.edge_min_marker_pixels.is_some_and(|e| e < resolved.zeta1_px()) {
+        "of the smallest labelled marker's ζ₁"
+    } else {
+        "of ζ₁"
+    };
+    lines.push(format!(
+        "a component touching the frame's edge needs {:.0} px at {width}x{height} \
+         (detector.edge_min_pixels_fraction = {} {from})",
+        resolved.edge_min_px(),
+        params.edge_min_pixels_fraction
+    ));
     if let Some(s) = sizes {
         lines.push(format!(
             "model labels: {} markers found, {:.3}%..{:.3}% of the frame area (zeta_1 follows {:.3}%), aspect {:.2}..{:.2}",

@@ -212,7 +212,8 @@ fn run_labels(args: &TrainArgs) -> anyhow::Result<()> {
     match calibration.marker_sizes.as_ref().and_then(|s| s.zeta().map(|z| (s, z))) {
         Some((s, z)) => println!(
             "labelled marker sizes: {} found, area {:.3}%..{:.3}% of the frame (zeta_1 follows {:.3}%), \
-             aspect {:.2}..{:.2}; detector defaults at 640x480: zeta_1 = {:.0} px, zeta_2 = {:.2}, zeta_3 = {:.2}",
+             aspect {:.2}..{:.2}; detector defaults at 640x480: zeta_1 = {:.0} px ({:.0} px at the frame's edge), \
+             zeta_2 = {:.2}, zeta_3 = {:.2}",
             s.markers,
             100.0 * s.min_area_fraction,
             100.0 * s.max_area_fraction,
@@ -220,6 +221,7 @@ fn run_labels(args: &TrainArgs) -> anyhow::Result<()> {
             s.min_aspect,
             s.max_aspect,
             z.min_marker_pixels,
+            z.edge_min_marker_pixels,
             z.min_aspect,
             z.max_aspect
         ),

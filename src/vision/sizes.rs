@@ -29,11 +29,14 @@ pub const ZETA1_MARGIN: f32 = 0.5;
 /// almost always fragments: a hat cut by the frame edge, or mostly hidden,
 /// whose component is a few dozen pixels. With the smallest, one such
 /// fragment put ζ₁ at its floor for the whole camera, and the detector
-/// then took every speck of marker color for a marker. Measured on the
-/// evaluation suite (`respectful eval --suite`, seeds 0-2; docs/benchmarks.md):
-/// this quantile cut the frames with a false positive from 51-52% to 34-35%
-/// and the missed faces from 345 to 326, with the face pixels left visible
-/// unchanged or lower; 0.05 missed more faces than the smallest did.
+/// then took every speck of marker color for a marker. The smallest still
+/// sets ζ₁ at the frame's edge ([`Zeta::edge_min_marker_pixels`]), where
+/// those fragments come from. Measured on the evaluation suite
+/// (`respectful eval --suite`, seeds 0-2, default build; docs/benchmarks.md):
+/// frames with a false positive went from 51-52% to 35-36%, missed faces
+/// from 345 to 303, and face pixels left visible from 0.34-0.36% to
+/// 0.27-0.33%. Measured before the edge rule, a quantile of 0.05 missed
+/// more faces than the smallest did, and 0.01 fell between.
 pub const ZETA1_QUANTILE: f64 = 0.02;
 /// ζ₁ derived from labels stays within this factor of the paper's value
 /// (scaled to the frame) either way: a handful of labels must not make the

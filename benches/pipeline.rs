@@ -269,9 +269,11 @@ fn main() {
     let zeta1 = DetectorParams::default().with_marker_sizes(model.marker_sizes()).zeta1_px();
     match model.marker_sizes() {
         Some(m) => println!(
-            "model: {} labelled markers recovered, the smallest {:.0} px at 640x480: ζ₁ {zeta1:.1} px (the paper's: 300)",
+            "model: {} labelled markers recovered, the smallest {:.0} px at 640x480, the 2nd percentile {:.0} px: \
+             ζ₁ {zeta1:.1} px (the paper's: 300)",
             m.markers,
-            m.min_area_fraction * 640.0 * 480.0
+            m.min_area_fraction * 640.0 * 480.0,
+            m.zeta1_area_fraction() * 640.0 * 480.0
         ),
         None => println!("model: no labelled marker sizes, ζ₁ the paper's {zeta1:.1} px at 640x480"),
     }

@@ -532,6 +532,12 @@ fn main() {
     let images = labeled_images(&s.training_scene(), &s.training_indices(), default_codec(), Some(CAMERA_JPEG_QUALITY))
         .expect("labelled frames");
     let model = calibrate(&images, &CalibrateOptions::default(), |_, _| {}, |_| {}).expect("trainable").model;
+    let detector = DetectorParams::default().with_marker_sizes(model.marker_sizes());
+    println!(
+        "model: ζ₁ {:.1} px at 640x480 (the paper's: 300); a component touching the frame's edge needs {:.1} px",
+        detector.zeta1_px(),
+        detector.edge_min_px()
+    );
     let table = Arc::new(EtaTable::build(Arc::new(model), DetectorParams::default().eta_threshold).expect("table"));
     let clip: Vec<Bytes> = (0..CLIP_FRAMES)
         .map(|i| {

@@ -99,6 +99,14 @@ pub struct DetectorParams {
     /// [`crate::vision::sizes`]); unset, the edge uses ζ₁.
     #[serde(skip)]
     pub edge_min_marker_pixels: Option<f32>,
+    /// An extension beyond the paper: a component too tall for a marker
+    /// (`Δx/Δy` below ζ₂) is often a marker merged with clothes of its
+    /// color below it (a red hat over a red jacket, a vest over trousers),
+    /// and ζ₂ alone drops it with the face beside it. Its top, cut to the
+    /// aspect `√(ζ₂·ζ₃)`, is painted like a marker for that frame; it never
+    /// starts a filter, so a pole of marker color costs one ellipse per
+    /// frame, not a track. Default true; false gives the paper's behaviour.
+    pub cover_merged_tops: bool,
     /// An extension beyond the paper: detection and tracking run on the
     /// frame shrunk by the largest whole factor up to this that keeps σ_l at
     /// least 1.5 px and ζ₁ at least 8 px at the smaller size (see
@@ -119,6 +127,7 @@ impl Default for DetectorParams {
             min_fill: 0.2,
             edge_min_pixels_fraction: 0.5,
             edge_min_marker_pixels: None,
+            cover_merged_tops: true,
             max_downscale: 8,
         }
     }
@@ -194,6 +203,7 @@ impl DetectorParams {
         Self {
             min_fill: 0.0,
             edge_min_pixels_fraction: 1.0,
+            cover_merged_tops: false,
             max_downscale: 1,
             min_marker_pixels: Some(PAPER_MIN_MARKER_PIXELS),
             min_aspect: Some(PAPER_MIN_ASPECT),

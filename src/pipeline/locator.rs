@@ -11,7 +11,7 @@ use super::{FaceLocator, Located};
 use crate::codec::Pixels;
 use crate::masking::{FaceMapping, Faces};
 use crate::params::{Params, linear_scale};
-use crate::tracking::{DEFAULT_DT_S, Tracker, TrackerError};
+use crate::tracking::{DEFAULT_DT_S, Track, TrackKind, Tracker, TrackerError};
 use crate::vision::working::{Shrinker, to_frame_box, working_factor, working_size};
 use crate::vision::{Detector, DetectorError, EtaMap, EtaTable};
 use image::RgbImage;
@@ -137,9 +137,23 @@ impl MarkerLocator {
             d.pixels = d.pixels.saturating_mul(factor * factor);
         }
         tracks.iter_mut().for_each(|t| t.bbox = to_frame_box(&t.bbox, factor));
+        // Tops of components too tall for a marker: painted for this frame,
+        // never tracked (the detector's `merged_tops`).
+        let merged_tops = markers.merged_tops.iter().map(|d| to_frame_box(&d.bbox, factor));
         let ellipses = match self.tracker {
-            Some(_) => tracks.iter().map(|t| self.face.face_ellipse(&t.bbox)).collect(),
-            None => markers.detections.iter().map(|d| self.face.face_ellipse(&d.bbox)).collect(),
+            Some(_) => {
+                tracks.extend(merged_tops.zip(&markers.merged_tops).map(|(bbox, d)| Track {
+                    id: 0,
+                    bbox,
+                    confidence: d.confidence,
+                    kind: TrackKind::MergedTop,
+                }));
+                tracks.iter().map(|t| self.face.face_ellipse(&t.bbox)).collect()
+            }
+            None => {
+                let boxes = markers.detections.iter().map(|d| d.bbox).chain(merged_tops);
+                boxes.map(|b| self.face.face_ellipse(&b)).collect()
+            }
         };
         Located {
             detections: markers.detections,
@@ -227,6 +241,38 @@ mod tests {
         for d in &last.detections {
             let t = filters.iter().find(|t| t.bbox.iom(&d.bbox) > 0.5).expect("a filter on every hat");
             assert!((t.bbox.x - d.bbox.x).abs() < 6.0 && (t.bbox.y - d.bbox.y).abs() < 6.0, "{t:?} vs {d:?}");
+        }
+    }
+
+    #[test]
+    fn a_marker_merged_with_its_wearers_clothes_gets_a_face_but_no_filter() {
+        // A hat on a jacket of its color: too tall for a marker; its top is
+        // painted like one, in both modes, and no filter is born on it.
+        let image = RgbImage::from_fn(640, 480, |x, y| {
+            let hat = (200..234).contains(&x) && (100..120).contains(&y);
+            let jacket = (204..230).contains(&x) && (120..370).contains(&y);
+            if hat || jacket { YELLOW } else { GRAY }
+        });
+        for tracking in [false, true] {
+            let mut l = locator(8, tracking);
+            let mut last = Located::default();
+            for _ in 0..3 {
+                last = l.locate(&image, Some(0.1));
+            }
+            assert!(last.detections.is_empty(), "{:?}", last.detections);
+            let faces = last.faces.ellipses();
+            assert_eq!(faces.len(), 1, "tracking {tracking}: {faces:?}");
+            // The hat mapping puts the face under the top box: over the
+            // rows just below the hat, centred on it.
+            let face = faces[0].bounding_box();
+            assert!(face.top() <= 125.0 && face.bottom() >= 150.0 && (face.x - 217.0).abs() < 4.0, "{face:?}");
+            if tracking {
+                assert!(
+                    last.tracks.iter().all(|t| t.kind == crate::tracking::TrackKind::MergedTop),
+                    "{:?}",
+                    last.tracks
+                );
+            }
         }
     }
 

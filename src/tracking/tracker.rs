@@ -77,6 +77,10 @@ pub enum TrackKind {
     /// The union of two boxes with a small gap between them (a marker
     /// split by an occluder); lives for this frame only.
     Bridge,
+    /// The top of a component too tall for a marker (a marker merged with
+    /// clothes of its color, [`crate::params::DetectorParams::cover_merged_tops`]),
+    /// added by the locator after the tracker; lives for this frame only.
+    MergedTop,
 }
 
 /// One output box for a frame.

@@ -28,6 +28,7 @@ use super::blur::GaussianBlur;
 use super::components::{Component, ComponentFinder};
 use super::eta::{Detection, EtaMap};
 use super::table::{EtaTable, TableError};
+use crate::geometry::{MarkerBox, PixelRect};
 use crate::params::{DetectorParams, Params, linear_scale};
 use image::RgbImage;
 use std::sync::Arc;
@@ -63,6 +64,8 @@ pub struct DetectorOutput {
     pub detections: Vec<Detection>,
     /// Quantized η of every pixel (after the blur).
     pub eta: EtaMap,
+    /// See [`Markers::merged_tops`].
+    pub merged_tops: Vec<Detection>,
     pub rejected: Rejections,
 }
 
@@ -71,6 +74,12 @@ pub struct DetectorOutput {
 pub struct Markers {
     /// Accepted markers, in the order of their top-left-most pixel.
     pub detections: Vec<Detection>,
+    /// The tops of components too tall for a marker, cut to a marker's
+    /// shape ([`DetectorParams::cover_merged_tops`]): a marker merged with
+    /// clothes of its color below it. To be painted for this frame only;
+    /// they are not markers, so no filter is born on them. The components
+    /// are also in `rejected.bad_aspect`.
+    pub merged_tops: Vec<Detection>,
     pub rejected: Rejections,
 }
 
@@ -140,8 +149,8 @@ impl Detector {
     /// blocking thread, never from a tokio worker.
     pub fn detect(&mut self, image: &RgbImage) -> DetectorOutput {
         let mut eta = EtaMap::filled(0, 0, 0);
-        let Markers { detections, rejected } = self.detect_into(image, &mut eta);
-        DetectorOutput { detections, eta, rejected }
+        let Markers { detections, merged_tops, rejected } = self.detect_into(image, &mut eta);
+        DetectorOutput { detections, eta, merged_tops, rejected }
     }
 
     /// [`Detector::detect`] writing the η map into `eta` (reshaped to the
@@ -159,33 +168,49 @@ impl Detector {
         self.table.classify_into(&self.blurred, eta.as_raw_mut());
         self.finder.find(eta.as_raw(), width, self.table.threshold_q(), &mut self.components);
 
-        let (detections, rejected) = select_markers(&self.components, &self.params, width, height);
-        Markers { detections, rejected }
+        select_markers(&self.components, &self.params, width, height)
     }
 }
 
 /// Step 4 of section 8: the components that pass ζ₁ (with the edge
 /// allowance), ζ₂ ≤ Δx/Δy ≤ ζ₃ and the fill constraint on a `width` x
-/// `height` frame; `params` are stated at 640x480.
-pub fn select_markers(
-    components: &[Component],
-    params: &DetectorParams,
-    width: u32,
-    height: u32,
-) -> (Vec<Detection>, Rejections) {
+/// `height` frame, and the tops of those too tall; `params` are stated at
+/// 640x480.
+pub fn select_markers(components: &[Component], params: &DetectorParams, width: u32, height: u32) -> Markers {
     let scaled = Params { detector: *params, ..Params::default() }.scaled_to(width, height).detector;
-    let mut detections = Vec::new();
-    let mut rejected = Rejections::default();
+    let mut out = Markers::default();
     for c in components {
         let d = Detection { bbox: c.bbox(), pixels: c.pixels, confidence: c.mean_eta() };
         match judge(c, &scaled, width, height) {
-            Verdict::Marker => detections.push(d),
-            Verdict::TooSmall => rejected.too_small += 1,
-            Verdict::BadAspect => rejected.bad_aspect.push(d),
-            Verdict::Sparse => rejected.sparse.push(d),
+            Verdict::Marker => out.detections.push(d),
+            Verdict::TooSmall => out.rejected.too_small += 1,
+            Verdict::BadAspect => {
+                if scaled.cover_merged_tops
+                    && let Some(bbox) = merged_top(&c.bounds, &scaled)
+                {
+                    out.merged_tops.push(Detection { bbox, ..d });
+                }
+                out.rejected.bad_aspect.push(d);
+            }
+            Verdict::Sparse => out.rejected.sparse.push(d),
         }
     }
-    (detections, rejected)
+    out
+}
+
+/// The top of a component too tall for a marker (`Δx/Δy < ζ₂`), cut to
+/// the aspect `√(ζ₂·ζ₃)`, the middle of the accepted ones: where a marker
+/// merged with same-colored clothes below it is (a hat over a jacket, a
+/// vest over trousers), so its face (below a hat, above a vest) is where
+/// the face mapping puts it. `None` for a component that is not too tall.
+fn merged_top(bounds: &PixelRect, scaled: &DetectorParams) -> Option<MarkerBox> {
+    let (w, h) = (bounds.width() as f32, bounds.height() as f32);
+    if !(w > 0.0 && w / h < scaled.zeta2()) {
+        return None;
+    }
+    let aspect = (scaled.zeta2() * scaled.zeta3()).sqrt();
+    let top_h = (w / aspect).ceil().clamp(1.0, h);
+    Some(MarkerBox::new(bounds.x0 as f32 + w / 2.0, bounds.y0 as f32 + top_h / 2.0, w, top_h))
 }
 
 /// What step 4 makes of one component.
@@ -319,6 +344,31 @@ mod tests {
         let mut no_edge =
             Detector::with_table(yellow_table(), DetectorParams { edge_min_marker_pixels: None, ..params }).unwrap();
         assert!(no_edge.detect(&at_edge).detections.is_empty());
+    }
+
+    #[test]
+    fn a_marker_merged_with_clothes_below_keeps_its_top() {
+        // A 34 px wide hat on a body of its color: one component about
+        // 0.15 as wide as tall (the blur widens it), under ζ₂ = 0.2.
+        let mut img = RgbImage::from_pixel(640, 480, GRAY);
+        fill(&mut img, 200, 100, 34, 20, YELLOW);
+        fill(&mut img, 204, 120, 26, 250, YELLOW);
+        // A strip far too wide: no top of it.
+        fill(&mut img, 300, 400, 320, 14, YELLOW);
+        let out = detector().detect(&img);
+        assert!(out.detections.is_empty(), "{:?}", out.detections);
+        assert_eq!(out.rejected.bad_aspect.len(), 2);
+        assert_eq!(out.merged_tops.len(), 1, "{:?}", out.merged_tops);
+        let top = out.merged_tops[0].bbox;
+        // The component's width, the aspect √(ζ₂·ζ₃) = 1, from its top row.
+        assert!((34.0..=46.0).contains(&top.w) && (top.w - top.h).abs() <= 1.0, "{top:?}");
+        assert!(top.top() <= 100.0 && top.top() >= 94.0 && (top.x - 217.0).abs() <= 1.0, "{top:?}");
+        // Off, or the paper's detector: nothing.
+        let off = DetectorParams { cover_merged_tops: false, ..DetectorParams::default() };
+        assert!(Detector::with_table(yellow_table(), off).unwrap().detect(&img).merged_tops.is_empty());
+        assert!(
+            Detector::with_table(yellow_table(), DetectorParams::paper()).unwrap().detect(&img).merged_tops.is_empty()
+        );
     }
 
     #[test]

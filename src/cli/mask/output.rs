@@ -67,6 +67,7 @@ impl From<&Track> for TrackRecord {
             TrackKind::Held => "held",
             TrackKind::Detection => "detection",
             TrackKind::Bridge => "bridge",
+            TrackKind::MergedTop => "merged-top",
         };
         let b = t.bbox;
         Self { id: t.id, x: b.x, y: b.y, w: b.w, h: b.h, confidence: t.confidence, kind }

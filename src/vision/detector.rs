@@ -185,9 +185,8 @@ pub fn select_markers(components: &[Component], params: &DetectorParams, width: 
             Verdict::Marker => out.detections.push(d),
             Verdict::TooSmall => out.rejected.too_small += 1,
             Verdict::BadAspect => {
-                if scaled.cover_merged_tops
-                    && let Some(bbox) = merged_top(&c.bounds, &scaled)
-                {
+                let top = if scaled.cover_merged_tops { merged_top(&c.bounds, &scaled) } else { None };
+                if let Some(bbox) = top {
                     out.merged_tops.push(Detection { bbox, ..d });
                 }
                 out.rejected.bad_aspect.push(d);

@@ -129,9 +129,7 @@ impl FaceMapping {
         if !(0.05..=10.0).contains(&self.radius_y) {
             return Err(format!("radius_y must be in 0.05..=10 marker heights, got {}", self.radius_y));
         }
-        if let Some(k) = self.marker_aspect
-            && !(0.1..=10.0).contains(&k)
-        {
+        if let Some(k) = self.marker_aspect.filter(|k| !(0.1..=10.0).contains(k)) {
             return Err(format!("marker_aspect must be in 0.1..=10 (height / width), got {k}"));
         }
         if self.offset_x.abs() > 20.0 || self.offset_y.abs() > 20.0 {

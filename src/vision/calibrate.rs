@@ -582,11 +582,10 @@ fn evaluate(
         let best: Vec<Option<(u32, u32)>> =
             tally.iter().map(|t| t.iter().max_by_key(|(c, n)| (**n, u32::MAX - **c)).map(|(c, n)| (*c, *n))).collect();
         for ((_, n, _), b) in p.markers.iter().zip(&best) {
-            if let Some((c, hits)) = b
-                && *n >= MIN_LABELLED_MARKER_PX
-                && *hits as f64 >= FOUND_FRACTION * *n as f64
-            {
-                let comp = &comps[*c as usize - 1];
+            let found =
+                b.filter(|(_, hits)| *n >= MIN_LABELLED_MARKER_PX && *hits as f64 >= FOUND_FRACTION * *n as f64);
+            if let Some((c, _)) = found {
+                let comp = &comps[c as usize - 1];
                 let aspect = comp.bounds.width() as f32 / comp.bounds.height() as f32;
                 measured.push((comp.pixels as f64 / (w as f64 * h as f64), aspect));
             }

@@ -279,9 +279,7 @@ pub fn train(
     if !(0.0..1.0).contains(&options.color_prior) {
         return Err(TrainError::BadColorPrior(options.color_prior));
     }
-    if let Some(r) = options.target_recall
-        && !(r > 0.0 && r <= 1.0)
-    {
+    if let Some(r) = options.target_recall.filter(|r| !(*r > 0.0 && *r <= 1.0)) {
         return Err(TrainError::BadTargetRecall(r));
     }
     if samples.len() > MAX_SAMPLES {

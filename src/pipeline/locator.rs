@@ -139,19 +139,16 @@ impl MarkerLocator {
         tracks.iter_mut().for_each(|t| t.bbox = to_frame_box(&t.bbox, factor));
         // Tops of components too tall for a marker: painted for this frame,
         // never tracked (the detector's `merged_tops`).
-        let merged_tops = markers.merged_tops.iter().map(|d| to_frame_box(&d.bbox, factor));
+        let merged_tops = markers.merged_tops.iter().map(|d| (to_frame_box(&d.bbox, factor), d.confidence));
         let ellipses = match self.tracker {
             Some(_) => {
-                tracks.extend(merged_tops.zip(&markers.merged_tops).map(|(bbox, d)| Track {
-                    id: 0,
-                    bbox,
-                    confidence: d.confidence,
-                    kind: TrackKind::MergedTop,
-                }));
+                let tops =
+                    merged_tops.map(|(bbox, confidence)| Track { id: 0, bbox, confidence, kind: TrackKind::MergedTop });
+                tracks.extend(tops);
                 tracks.iter().map(|t| self.face.face_ellipse(&t.bbox)).collect()
             }
             None => {
-                let boxes = markers.detections.iter().map(|d| d.bbox).chain(merged_tops);
+                let boxes = markers.detections.iter().map(|d| d.bbox).chain(merged_tops.map(|(bbox, _)| bbox));
                 boxes.map(|b| self.face.face_ellipse(&b)).collect()
             }
         };

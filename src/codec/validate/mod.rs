@@ -548,7 +548,7 @@ impl<'a> Validator<'a> {
         let mut input = ScanInput { dc: dc_tables, ac: ac_tables, bounds, history };
         let end = check_scan(self.data, data_start, &frame, &scan, kind, self.restart_interval, &mut input)?;
         let interleaved = scan.count == frame.count;
-        if self.restart_interval != 0 && (!interleaved || self.restart_interval % frame.mcus_wide != 0) {
+        if self.restart_interval != 0 && (!interleaved || !self.restart_interval.is_multiple_of(frame.mcus_wide)) {
             self.restarts_mid_row = true;
         }
         self.scans += 1;

@@ -442,7 +442,7 @@ fn part_bytes(style: Style, jpeg: &[u8], index: u64) -> Vec<u8> {
         Style::Panasonic | Style::NoContentType => b"\r\n--myboundary\r\nContent-type: image/jpeg\r\n\r\n".to_vec(),
         Style::NoContentLength => b"--myboundary\r\nContent-Type: image/jpeg\r\n\r\n".to_vec(),
         Style::LyingContentLength => {
-            let claimed = if index % 2 == 0 { jpeg.len() + 100 } else { jpeg.len().saturating_sub(100) };
+            let claimed = if index.is_multiple_of(2) { jpeg.len() + 100 } else { jpeg.len().saturating_sub(100) };
             format!("--myboundary\r\nContent-Type: image/jpeg\r\nContent-Length: {claimed}\r\n\r\n").into_bytes()
         }
         _ => format!("--myboundary\r\nContent-Type: image/jpeg\r\nContent-Length: {}\r\n\r\n", jpeg.len()).into_bytes(),

@@ -25,10 +25,13 @@
 //! Before the runs it times the worker step alone on the same clip (the
 //! proxy's `MaskStep`, one core, a one-thread rayon pool, no HTTP): the
 //! capacity `cores / step` is what the proxy could mask if the mask threads
-//! had the cores to themselves and nothing else cost anything. Each run's
-//! masked frames/s is printed as a share of it; at overload (`queue_full`
-//! above 0) that share is what the HTTP side, the hand-offs and the
-//! sharing of the cores cost.
+//! had the cores to themselves and nothing else cost anything. It times the
+//! step again after each run, and each run's masked frames/s is printed as
+//! a share of the capacity by the step timed just before it and just after
+//! it: a range, because this host's speed drifts over minutes (one run saw
+//! the step's median at 3.45 ms with a 90th percentile of 5.14 ms). At
+//! overload (`queue_full` above 0) that share is what the HTTP side, the
+//! hand-offs and the sharing of the cores cost.
 
 use bytes::{Buf, Bytes, BytesMut};
 use futures_util::StreamExt;
@@ -570,6 +573,10 @@ fn main() {
         reqwest::Url::parse("http://127.0.0.1:9/axis-cgi/mjpg/video.cgi").expect("url"),
     );
     let most = counts.iter().copied().max().unwrap_or(1);
+    // The first timing after the model's training runs slow on this host
+    // (4.48 ms against 2.97 and 2.89 after the runs, in one session): a
+    // throwaway pass first.
+    step_alone(&table, &clip, &demo.cameras[0], 1, 1);
     let alone = step_alone(&table, &clip, &demo.cameras[0], 1, 1);
     let capacity_fps = cores as f64 * 1e3 / alone.median;
     println!(
@@ -579,8 +586,11 @@ fn main() {
     );
     let rotating = step_alone(&table, &clip, &demo.cameras[0], most, 1);
     println!("  {most} cameras' state in turn, one thread: {rotating}");
-    if cores > 1 {
-        let shared = step_alone(&table, &clip, &demo.cameras[0], most, cores);
+    // With every core stepping at once each step is slower (shared caches
+    // and memory, the hypervisor): the capacity the proxy could reach at
+    // best is cores / this step, not cores / the step alone.
+    let shared = (cores > 1).then(|| step_alone(&table, &clip, &demo.cameras[0], most, cores));
+    if let Some(shared) = &shared {
         println!("  {most} cameras, {cores} threads at once: {shared}");
     }
     let clip = Arc::new(clip);
@@ -590,14 +600,20 @@ fn main() {
         .enable_all()
         .build()
         .expect("rt");
+    // The step alone again after every run: the host's speed drifts over
+    // minutes, so each run's share of capacity is given against the step
+    // timed just before it and just after it (a range, not one figure).
     let mut rows = Vec::new();
+    let mut before = alone.median;
     for n in counts {
         let o = run(n, options, &table, &clip, &harness);
-        println!("  done: {n} camera(s), load average {}", loadavg());
-        rows.push(o);
+        let after = step_alone(&table, &clip, &demo.cameras[0], 1, 1);
+        println!("  done: {n} camera(s), load average {}; the step alone after it: {after}", loadavg());
+        rows.push((o, before, after.median));
+        before = after.median;
     }
     println!(
-        "\n{:>7} {:>8} {:>9} {:>8} {:>8} {:>7} {:>10} {:>9} {:>9} {:>8} {:>8} {:>8} {:>6} {:>6} {:>12}",
+        "\n{:>7} {:>8} {:>9} {:>8} {:>8} {:>7} {:>10} {:>9} {:>9} {:>8} {:>8} {:>8} {:>6} {:>6} {:>12} {:>9}",
         "cameras",
         "offered",
         "delivered",
@@ -612,11 +628,15 @@ fn main() {
         "max ms",
         "cores",
         "steal",
-        "of capacity"
+        "of capacity",
+        "of shared"
     );
-    for o in &rows {
+    for (o, step_before_ms, step_after_ms) in &rows {
+        let share = |step_ms: f64| 100.0 * o.masked_fps * step_ms / (cores as f64 * 1e3);
+        let (lo, hi) =
+            (share(*step_before_ms).min(share(*step_after_ms)), share(*step_before_ms).max(share(*step_after_ms)));
         println!(
-            "{:>7} {:>8.1} {:>9.1} {:>8.2} {:>8.1} {:>7.1} {:>10.1} {:>9.1} {:>9.1} {:>8.1} {:>8.1} {:>8.1} {:>6.2} {:>6.2} {:>11.0}%",
+            "{:>7} {:>8.1} {:>9.1} {:>8.2} {:>8.1} {:>7.1} {:>10.1} {:>9.1} {:>9.1} {:>8.1} {:>8.1} {:>8.1} {:>6.2} {:>6.2} {:>7.0}-{:.0}% {:>8}",
             o.cameras,
             o.offered_fps,
             o.delivered_fps,
@@ -631,11 +651,13 @@ fn main() {
             o.max_ms,
             o.cores_used,
             o.steal_cores,
-            100.0 * o.masked_fps / capacity_fps
+            lo,
+            hi,
+            shared.as_ref().map_or("-".to_string(), |s| format!("{:.0}%", share(s.median)))
         );
     }
     println!("\nper thread group over the window: cores (user share), context switches per masked frame");
-    for o in &rows {
+    for (o, _, _) in &rows {
         let secs = o.secs;
         let masked = (o.masked_fps * secs).max(1.0);
         let proxy: f64 = o
@@ -664,6 +686,10 @@ fn main() {
     println!("(latency over masked parts only: camera send of frame i -> viewer receipt of X-Frame-Seq i;");
     println!(" cores = CPU time this process got over the window / wall time, out of {cores};");
     println!(" steal = cores' worth of time the hypervisor gave to other guests while this machine wanted it;");
-    println!(" of capacity = masked / ({cores} cores / the step alone), the share the proxy delivers at overload)");
+    println!(
+        " of capacity = masked / ({cores} cores / the step alone), the share the proxy delivers at overload, against \
+         the step timed before the run and after it;"
+    );
+    println!(" of shared = the same against the step timed with {cores} threads at once, before the runs)");
     println!("load average after: {}", loadavg());
 }

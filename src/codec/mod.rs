@@ -18,6 +18,7 @@
 //! planes, which the masker paints and [`JpegCodec::encode_yuv420`] encodes
 //! without an RGB conversion either way.
 
+mod drift;
 mod image_file;
 mod mjpeg;
 #[cfg(feature = "turbojpeg")]
@@ -26,6 +27,7 @@ mod validate;
 mod yuv;
 mod zune;
 
+pub use drift::LumaDrift;
 pub use image_file::{ImageFileError, decode_image, decode_image_bytes, encode_png, read_image_file, write_image_file};
 pub use mjpeg::{STANDARD_DHT_SEGMENTS, split_huffman_tables, with_standard_huffman_tables};
 #[cfg(feature = "turbojpeg")]
@@ -112,6 +114,10 @@ pub enum CodecError {
     /// Found by [`validate_jpeg`], which every backend runs first.
     #[error(transparent)]
     Damaged(#[from] JpegDamage),
+    /// Found in the decoded picture (see `drift`): valid data that is not
+    /// what the camera sent.
+    #[error(transparent)]
+    Drift(#[from] LumaDrift),
     #[error("corrupt PNG: {0}")]
     CorruptPng(String),
     #[error("unsupported image: {0}")]

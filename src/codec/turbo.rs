@@ -18,7 +18,7 @@
 //! validator runs first all the same.
 
 use super::{
-    CodecError, DecodeLimits, Decoded, DecodedFrame, JpegCodec, JpegSummary, Pixels, Yuv420, encodable_size,
+    CodecError, DecodeLimits, Decoded, DecodedFrame, JpegCodec, JpegSummary, Pixels, Yuv420, drift, encodable_size,
     validate_jpeg,
 };
 use image::RgbImage;
@@ -42,11 +42,19 @@ impl JpegCodec for TurboCodec {
     }
 
     fn decode(&self, jpeg: &[u8], limits: &DecodeLimits) -> Result<Decoded, CodecError> {
-        with_decompressor(jpeg, limits, decode_rgb)
+        with_decompressor(jpeg, limits, |d, jpeg, summary| {
+            let decoded = decode_rgb(d, jpeg, summary)?;
+            drift::check_rgb(&decoded.image, summary)?;
+            Ok(decoded)
+        })
     }
 
     fn decode_frame(&self, jpeg: &[u8], limits: &DecodeLimits) -> Result<DecodedFrame, CodecError> {
-        with_decompressor(jpeg, limits, decode_planes_or_rgb)
+        with_decompressor(jpeg, limits, |d, jpeg, summary| {
+            let decoded = decode_planes_or_rgb(d, jpeg, summary)?;
+            drift::check_pixels(&decoded.pixels, summary)?;
+            Ok(decoded)
+        })
     }
 
     fn encode(&self, image: &RgbImage, quality: u8) -> Result<Vec<u8>, CodecError> {

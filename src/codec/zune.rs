@@ -10,7 +10,7 @@
 //! second line.
 
 use super::{
-    CodecError, DecodeLimits, Decoded, JpegCodec, encodable_size, validate_jpeg, with_standard_huffman_tables,
+    CodecError, DecodeLimits, Decoded, JpegCodec, drift, encodable_size, validate_jpeg, with_standard_huffman_tables,
 };
 use image::RgbImage;
 use zune_core::bytestream::ZCursor;
@@ -64,6 +64,7 @@ impl JpegCodec for ZuneCodec {
             let pixels = decoder.decode().map_err(map_zune_error)?;
             let image = RgbImage::from_raw(width, height, pixels)
                 .ok_or_else(|| CodecError::CorruptJpeg("decoded buffer has the wrong size".into()))?;
+            drift::check_rgb(&image, &summary)?;
             Ok(Decoded { image, source_components: info.components })
         });
         result.unwrap_or(Err(CodecError::DecoderPanicked))

@@ -417,3 +417,49 @@ proptest::proptest! {
         proptest::prop_assert!(found >= 8, "{}: only {} of 32 found", v.name, found);
     }
 }
+
+/// A picture that is offset in brightness from one MCU to the end of the
+/// scan, as a flipped bit in a DC difference leaves it, is refused by every
+/// backend with where the offset starts (`codec::drift`), while the same
+/// picture without it decodes. The offset is drawn into the picture before
+/// encoding, so the JPEG itself is valid: no check of the data could tell.
+#[test]
+fn a_picture_offset_from_one_mcu_on_is_refused_by_every_backend() {
+    use jpeg_encoder::SamplingFactor;
+    // A smooth, camera-like picture: shading, soft shapes, a little noise.
+    let (w, h) = (320u32, 240u32);
+    let clean = image::RgbImage::from_fn(w, h, |x, y| {
+        let noise = ((x.wrapping_mul(2_654_435_761) ^ y.wrapping_mul(40_503)) % 5) as f32 - 2.0;
+        let shade = 70.0 + 0.25 * x as f32 + 0.2 * y as f32 + 25.0 * (x as f32 / 41.0).sin() + noise;
+        let px = |v: f32| v.clamp(0.0, 255.0) as u8;
+        image::Rgb([px(shade + 20.0), px(shade), px(shade * 0.8)])
+    });
+    for (sampling, mcu) in [(SamplingFactor::R_4_2_0, 16u32), (SamplingFactor::R_4_4_4, 8)] {
+        let (from_row, from_col, delta) = (96 / mcu, 112 / mcu, 40i32);
+        let cols = w / mcu;
+        let drifted = image::RgbImage::from_fn(w, h, |x, y| {
+            let p = *clean.get_pixel(x, y);
+            if (y / mcu) * cols + x / mcu < from_row * cols + from_col {
+                return p;
+            }
+            image::Rgb(p.0.map(|c| (i32::from(c) + delta).clamp(0, 255) as u8))
+        });
+        let ok = frames::encode(&clean, sampling, 0, false);
+        let bad = frames::encode(&drifted, sampling, 0, false);
+        // With restart markers a drift ends at the interval's end; not looked for.
+        let with_restarts = frames::encode(&drifted, sampling, 4, false);
+        for codec in backends() {
+            let limits = DecodeLimits::default();
+            codec.decode(&ok, &limits).unwrap_or_else(|e| panic!("{} {sampling:?}: {e}", codec.name()));
+            for result in [codec.decode(&bad, &limits).map(|_| ()), codec.decode_frame(&bad, &limits).map(|_| ())] {
+                let Err(CodecError::Drift(d)) = result else {
+                    panic!("{} {sampling:?}: {result:?}", codec.name());
+                };
+                assert_eq!((d.mcu_row, d.mcu_col), (from_row, from_col), "{} {sampling:?}", codec.name());
+                assert!((i32::from(d.levels) - delta).abs() <= 6, "{} {sampling:?}: {d:?}", codec.name());
+                assert!(d.to_string().contains("damaged JPEG"), "{d}");
+            }
+            codec.decode(&with_restarts, &limits).unwrap_or_else(|e| panic!("{} {sampling:?}: {e}", codec.name()));
+        }
+    }
+}

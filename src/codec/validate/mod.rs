@@ -44,8 +44,9 @@
 //!
 //! What no validator can see: damage that turns valid data into other
 //! valid data (a flipped bit inside a coefficient's magnitude bits). Such a
-//! frame decodes to a slightly different, complete picture, which the
-//! detector sees like any other.
+//! frame decodes to a slightly different, complete picture. Where the bit
+//! was in a DC difference, everything after it is offset in brightness;
+//! the backends look for that in the decoded picture (`codec::drift`).
 
 mod bits;
 mod damage;
@@ -100,6 +101,8 @@ pub struct JpegSummary {
     /// Some scan has restart intervals that do not end at the end of an
     /// MCU row (or are in a non-interleaved scan of a color frame).
     pub restarts_mid_row: bool,
+    /// Some scan has restart intervals.
+    pub restarts: bool,
 }
 
 /// Checks that `jpeg` is one complete, undamaged JPEG within `limits`
@@ -171,6 +174,8 @@ struct Validator<'a> {
     restart_interval: u32,
     /// See [`JpegSummary::restarts_mid_row`].
     restarts_mid_row: bool,
+    /// See [`JpegSummary::restarts`].
+    restarts: bool,
     scans: u16,
     segments: usize,
     /// Sequential: which components a scan has coded.
@@ -198,6 +203,7 @@ impl<'a> Validator<'a> {
             standard_tables: false,
             restart_interval: 0,
             restarts_mid_row: false,
+            restarts: false,
             scans: 0,
             segments: 0,
             coded: [false; 4],
@@ -548,6 +554,7 @@ impl<'a> Validator<'a> {
         let mut input = ScanInput { dc: dc_tables, ac: ac_tables, bounds, history };
         let end = check_scan(self.data, data_start, &frame, &scan, kind, self.restart_interval, &mut input)?;
         let interleaved = scan.count == frame.count;
+        self.restarts |= self.restart_interval != 0;
         if self.restart_interval != 0 && (!interleaved || !self.restart_interval.is_multiple_of(frame.mcus_wide)) {
             self.restarts_mid_row = true;
         }
@@ -579,6 +586,7 @@ impl<'a> Validator<'a> {
             trailing_bytes: self.data.len() - after,
             max_sampling: frame.max_sampling,
             restarts_mid_row: self.restarts_mid_row,
+            restarts: self.restarts,
         })
     }
 }

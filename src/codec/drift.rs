@@ -1,0 +1,332 @@
+//! Luma drift: damage that decodes as valid data, found in the picture.
+//!
+//! JPEG codes each block's DC coefficient as the difference from the
+//! previous block's (T.81 F.1.2.1). A flipped bit among a difference's
+//! magnitude bits is still a valid difference, so the validator cannot see
+//! it; but every later block of the scan (up to the next restart marker)
+//! gets the same brightness offset. In the picture that is a staircase
+//! along the MCU grid: from MCU `j` on, row by row, everything is `Δ`
+//! levels brighter or darker. It can move a hat's color out of the
+//! classifier's range while the face under it decodes clearly: of 207
+//! single-bit flips of one `crossing` frame that decoded, 2 lost the hat's
+//! ellipse and 2 had it shrunk, all through a luma offset of 34-58 levels.
+//!
+//! # The test
+//!
+//! A drift's border with the rest of the picture lies exactly on MCU
+//! boundaries, and the picture is smooth across a boundary at the scale of
+//! one pixel, so the test looks at the step between the two pixel rows on
+//! either side of each MCU's top edge, less the steps just inside (the
+//! picture's own gradient), and takes the median over the MCU's width.
+//! For a drift starting at MCU `(r, c)`, that value is about `Δ` on the top
+//! edges of row `r` from column `c` on (the `right` run) and on the top
+//! edges of row `r + 1` left of column `c` (the `left` run), and about 0
+//! elsewhere. A drift is reported when both runs have at least [`MIN_RUN`]
+//! MCUs, at least [`MIN_AGREEING`] of each run lie within [`tolerance`] of
+//! one offset, that offset is at least [`MIN_DRIFT_LEVELS`], and at most
+//! [`MAX_ELSEWHERE`] of the MCUs beside the two runs (row `r` left of `c`,
+//! row `r + 1` from `c` on, which a drift leaves without a step) show it.
+//!
+//! Two runs on two rows are what tell a drift from the picture's own edges
+//! and overlays: a timestamp band or a letterbox bar is one straight edge
+//! (the `left` run of any staircase along it steps at random), and so is a
+//! box from some column to the right edge. So a drift that starts within
+//! [`MIN_RUN`] MCUs of either end of a row, or in the first row, is not
+//! found. Measured on 457 real photos (the two real footage sets) and 1420
+//! frames of four suite scenarios: no false alarm, in either build. Of the
+//! 207 single-bit flips above that decode, it refuses 10 (12 with
+//! libjpeg-turbo's YCbCr planes), among them 3 of the 4 that hid or shrank
+//! the hat's ellipse; the fourth drifts from the first MCU row on.
+//!
+//! Cost: one pass over 4 pixel rows per MCU row, and a median of an MCU's
+//! width of steps only where at least half of them are large. On a
+//! 640x480 frame the libjpeg-turbo decode took about 0.1 ms more with it
+//! (1.17 against 1.06 ms, fastest of four runs), on 1280x720 0.3 ms
+//! (3.13 against 2.82).
+//!
+//! Only baseline frames with one interleaved scan and no restart markers
+//! are checked: with restart intervals a drift ends at the interval's end,
+//! and progressive or non-interleaved scans order their blocks otherwise.
+//! Offsets in Cb or Cr (a color cast) are not looked for.
+
+use super::JpegSummary;
+#[cfg(feature = "turbojpeg")]
+use super::Pixels;
+use image::RgbImage;
+
+/// The least MCUs on each of the two rows.
+pub const MIN_RUN: usize = 3;
+/// The share of each run's MCUs that must show the offset.
+pub const MIN_AGREEING: f32 = 0.8;
+/// The most of the MCUs beside a staircase's two steps that may show the
+/// offset too (a drift leaves them without one; a straight edge does not).
+pub const MAX_ELSEWHERE: f32 = 0.5;
+/// The least offset reported, in levels of luma.
+pub const MIN_DRIFT_LEVELS: f32 = 10.0;
+
+/// The least step that can show an offset of [`MIN_DRIFT_LEVELS`] or more:
+/// `MIN_DRIFT_LEVELS - tolerance(MIN_DRIFT_LEVELS)`, and less than any
+/// larger offset less its tolerance.
+const SHOWN_LEVELS: f32 = 7.0;
+
+/// How far an MCU's step may be from the offset and still show it:
+/// 3 levels or a fifth of the offset.
+pub fn tolerance(levels: f32) -> f32 {
+    (0.2 * levels.abs()).max(3.0)
+}
+
+/// A drift found in a decoded picture.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "damaged JPEG: from MCU row {mcu_row}, column {mcu_col} to the end, the picture is {levels:+} levels \
+     of luma off along the MCU grid (a damaged DC difference that decodes as valid data)"
+)]
+pub struct LumaDrift {
+    pub mcu_row: u32,
+    pub mcu_col: u32,
+    pub levels: i16,
+}
+
+/// Whether the drift test applies to a frame with these headers (module
+/// docs), and its MCU size in pixels.
+pub fn mcu_size(summary: &JpegSummary) -> Option<(u32, u32)> {
+    let applies = !summary.progressive && summary.scans == 1 && summary.components == 3 && !summary.restarts;
+    applies.then(|| (8 * u32::from(summary.max_sampling.0), 8 * u32::from(summary.max_sampling.1)))
+}
+
+/// Looks for a drift in a `width` x `height` picture with `mcu` sized MCUs;
+/// `luma_row(y, out)` writes row `y`'s luma into `out` (`width` values).
+pub fn find(width: u32, height: u32, mcu: (u32, u32), mut luma_row: impl FnMut(u32, &mut [f32])) -> Option<LumaDrift> {
+    let (unit_w, unit_h) = (mcu.0 as usize, mcu.1 as usize);
+    if unit_w == 0 || unit_h < 2 {
+        return None;
+    }
+    let (cols, rows) = (width as usize / unit_w, height as usize / unit_h);
+    if cols < 2 * MIN_RUN || rows < 3 {
+        return None;
+    }
+    // steps[r * cols + c]: the median corrected step at the top edge of MCU (r, c), r >= 1.
+    let mut steps = vec![0f32; rows * cols];
+    let mut lines: [Vec<f32>; 4] = std::array::from_fn(|_| vec![0f32; width as usize]);
+    let mut unit = vec![0f32; unit_w];
+    let mut scratch = Vec::with_capacity(cols);
+    for r in 1..rows {
+        let y0 = (r * unit_h) as u32;
+        for (k, line) in lines.iter_mut().enumerate() {
+            luma_row(y0 + k as u32 - 2, line);
+        }
+        let [above2, above, below, below2] = &lines;
+        for c in 0..cols {
+            for (i, v) in unit.iter_mut().enumerate() {
+                let x = c * unit_w + i;
+                let inside = 0.5 * ((above[x] - above2[x]) + (below2[x] - below[x]));
+                *v = (below[x] - above[x]) - inside;
+            }
+            // A median under SHOWN_LEVELS in size can neither suggest an
+            // offset nor show one (see `tolerance`), and most edges are
+            // smooth: skip the median when under half the steps are that
+            // large (then the median is smaller).
+            let large = unit.iter().filter(|v| v.abs() >= SHOWN_LEVELS).count();
+            steps[r * cols + c] = if 2 * large < unit.len() { 0.0 } else { median(&mut unit) };
+        }
+    }
+    let mut best: Option<(usize, LumaDrift)> = None;
+    for r in 1..rows - 1 {
+        let (top, next) = (&steps[r * cols..(r + 1) * cols], &steps[(r + 1) * cols..(r + 2) * cols]);
+        let suggested = [candidates(top, &mut scratch), candidates(next, &mut scratch)];
+        for levels in suggested.into_iter().flatten().flatten() {
+            let tol = tolerance(levels);
+            let shows = |s: f32| (s - levels).abs() <= tol;
+            // Prefix counts: next[..c] showing it, and top[c..] showing it.
+            // Prefix counts of the MCUs showing it: in row r + 1 left of c
+            // (`left`, a drift's lower step) and in row r from c on
+            // (`right`, its upper step); and the two complements, row r
+            // left of c and row r + 1 from c on, which a drift leaves
+            // without a step (outside it, and inside it).
+            let (mut left, mut above_left) = (0usize, 0usize);
+            let mut right = top.iter().filter(|&&s| shows(s)).count();
+            let mut below_right = next.iter().filter(|&&s| shows(s)).count();
+            for c in 0..=cols - MIN_RUN {
+                if c >= MIN_RUN {
+                    let (n_left, n_right) = (c as f32, (cols - c) as f32);
+                    let steps = left as f32 >= MIN_AGREEING * n_left && right as f32 >= MIN_AGREEING * n_right;
+                    // A straight edge across the row steps on both sides of c.
+                    let only_there =
+                        above_left as f32 <= MAX_ELSEWHERE * n_left && below_right as f32 <= MAX_ELSEWHERE * n_right;
+                    if steps && only_there {
+                        let evidence = left + right;
+                        if best.is_none_or(|(e, _)| evidence > e) {
+                            let levels = levels.round().clamp(f32::from(i16::MIN), f32::from(i16::MAX)) as i16;
+                            best = Some((evidence, LumaDrift { mcu_row: r as u32, mcu_col: c as u32, levels }));
+                        }
+                    }
+                }
+                left += usize::from(shows(next[c]));
+                above_left += usize::from(shows(top[c]));
+                right -= usize::from(shows(top[c]));
+                below_right -= usize::from(shows(next[c]));
+            }
+        }
+    }
+    best.map(|(_, d)| d)
+}
+
+/// The offsets a row of steps suggests: the median of its steps of at
+/// least [`MIN_DRIFT_LEVELS`] up, and of those down.
+fn candidates(steps: &[f32], scratch: &mut Vec<f32>) -> [Option<f32>; 2] {
+    let mut pick = |keep: &dyn Fn(f32) -> bool| {
+        scratch.clear();
+        scratch.extend(steps.iter().copied().filter(|&s| keep(s)));
+        (scratch.len() >= MIN_RUN).then(|| median(scratch))
+    };
+    [pick(&|s| s >= MIN_DRIFT_LEVELS), pick(&|s| s <= -MIN_DRIFT_LEVELS)]
+}
+
+/// The test on a decoded RGB picture with `summary`'s headers.
+pub fn check_rgb(image: &RgbImage, summary: &JpegSummary) -> Result<(), LumaDrift> {
+    let Some(mcu) = mcu_size(summary) else { return Ok(()) };
+    let (w, h) = image.dimensions();
+    let row_bytes = w as usize * 3;
+    match find(w, h, mcu, |y, out| luma_of_rgb(&image.as_raw()[y as usize * row_bytes..][..row_bytes], out)) {
+        Some(drift) => Err(drift),
+        None => Ok(()),
+    }
+}
+
+/// The test on decoded pixels (RGB, or YCbCr planes whose luma is read as is).
+#[cfg(feature = "turbojpeg")]
+pub fn check_pixels(pixels: &Pixels, summary: &JpegSummary) -> Result<(), LumaDrift> {
+    let planes = match pixels {
+        Pixels::Rgb(image) => return check_rgb(image, summary),
+        Pixels::Yuv420(planes) => planes,
+    };
+    let Some(mcu) = mcu_size(summary) else { return Ok(()) };
+    let (w, h) = planes.dimensions();
+    let (luma, stride) = (planes.planes().0, planes.luma_stride());
+    let found = find(w, h, mcu, |y, out| {
+        for (o, &v) in out.iter_mut().zip(&luma[y as usize * stride..][..w as usize]) {
+            *o = f32::from(v);
+        }
+    });
+    match found {
+        Some(drift) => Err(drift),
+        None => Ok(()),
+    }
+}
+
+/// The median of `v` (the upper one of an even count); NaN-free input.
+fn median(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let mid = v.len() / 2;
+    *v.select_nth_unstable_by(mid, f32::total_cmp).1
+}
+
+/// Luma of an RGB row, as JPEG's YCbCr (T.871) defines it.
+pub fn luma_of_rgb(rgb: &[u8], out: &mut [f32]) {
+    for (y, p) in out.iter_mut().zip(rgb.chunks_exact(3)) {
+        *y = 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A luma picture from `f(x, y)`.
+    fn picture(w: u32, h: u32, f: impl Fn(u32, u32) -> f32) -> Vec<f32> {
+        (0..w * h).map(|i| f(i % w, i / w)).collect()
+    }
+
+    fn run(w: u32, h: u32, mcu: (u32, u32), p: &[f32]) -> Option<LumaDrift> {
+        find(w, h, mcu, |y, out| out.copy_from_slice(&p[(y * w) as usize..((y + 1) * w) as usize]))
+    }
+
+    /// Smooth shading with a little noise, as a camera sees a scene.
+    fn scene(x: u32, y: u32) -> f32 {
+        let noise = ((x.wrapping_mul(2_654_435_761) ^ y.wrapping_mul(40_503)) % 7) as f32 - 3.0;
+        60.0 + 0.2 * x as f32 + 0.15 * y as f32 + 20.0 * ((x as f32) / 37.0).sin() + noise
+    }
+
+    /// `p` with every MCU from (r, c) on, in coding order, offset by `delta`.
+    fn drifted(w: u32, mcu: (u32, u32), p: &[f32], (r, c): (u32, u32), delta: f32) -> Vec<f32> {
+        let cols = w / mcu.0;
+        let start = r * cols + c;
+        p.iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                let (x, y) = (i as u32 % w, i as u32 / w);
+                let unit = (y / mcu.1) * cols + x / mcu.0;
+                if unit >= start { (v + delta).clamp(0.0, 255.0) } else { v }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_drift_is_found_where_it_starts() {
+        let (w, h, mcu) = (640, 480, (16, 16));
+        let clean = picture(w, h, scene);
+        assert_eq!(run(w, h, mcu, &clean), None);
+        for (at, delta) in [((9, 5), 40.0), ((17, 20), -25.0), ((2, 33), 60.0)] {
+            let d = run(w, h, mcu, &drifted(w, mcu, &clean, at, delta)).expect("found");
+            assert_eq!((d.mcu_row, d.mcu_col), at, "{d:?}");
+            assert!((f32::from(d.levels) - delta).abs() <= 3.0, "{d:?}");
+        }
+        // 4:4:4 MCUs are 8x8.
+        let d = run(w, h, (8, 8), &drifted(w, (8, 8), &clean, (30, 41), -30.0)).expect("found at 8 px");
+        assert_eq!((d.mcu_row, d.mcu_col), (30, 41));
+    }
+
+    #[test]
+    fn edges_bands_and_boxes_of_the_picture_are_not_drifts() {
+        let (w, h, mcu) = (640, 480, (16, 16));
+        // A dark timestamp band over the top 32 rows, aligned to the grid.
+        let band = picture(w, h, |x, y| if y < 32 { 10.0 } else { scene(x, y) });
+        assert_eq!(run(w, h, mcu, &band), None);
+        // A bright box from column 320 to the right edge, rows 160..256.
+        let boxed = picture(w, h, |x, y| if x >= 320 && (160..256).contains(&y) { 230.0 } else { scene(x, y) });
+        assert_eq!(run(w, h, mcu, &boxed), None);
+        // A bright lower half (a floor), and a strong gradient.
+        let floor = picture(w, h, |x, y| if y >= 240 { 200.0 } else { scene(x, y) });
+        assert_eq!(run(w, h, mcu, &floor), None);
+        let ramp = picture(w, h, |x, y| (y as f32 * 0.5 + scene(x, y) * 0.2).min(255.0));
+        assert_eq!(run(w, h, mcu, &ramp), None);
+        // A straight edge across the whole of row 11's top, and the same
+        // step on the last three MCUs of row 10: one staircase's two runs,
+        // but row 11 steps right of column 17 too, where a drift would not.
+        let edge = picture(w, h, |x, y| {
+            let strip = if y >= 160 && x >= 592 { 40.0 } else { 0.0 };
+            let below = if y >= 176 { 40.0 } else { 0.0 };
+            scene(x, y) + strip + below
+        });
+        assert_eq!(run(w, h, mcu, &edge), None);
+        // A texture with power-of-two periods (an XOR of the coordinates)
+        // steps along the grid all over; one such picture was flagged
+        // before the test required the MCUs beside the runs to stay flat.
+        let xor = picture(w, h, |x, y| {
+            let v = (x.wrapping_mul(2_654_435_761) ^ y.wrapping_mul(40_503) ^ 9) as u8;
+            0.299 * 9.0 + 0.587 * f32::from(v) + 0.114 * f32::from(v.wrapping_mul(7))
+        });
+        assert_eq!(run(w, h, mcu, &xor), None);
+        // A drift too small to matter.
+        let clean = picture(w, h, scene);
+        assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 10), 6.0)), None);
+    }
+
+    #[test]
+    fn the_skipped_medians_could_not_have_shown_an_offset() {
+        for levels in [MIN_DRIFT_LEVELS, 12.0, 15.0, 20.0, 40.0, 200.0] {
+            assert!(levels - tolerance(levels) >= SHOWN_LEVELS, "{levels}");
+        }
+    }
+
+    #[test]
+    fn drifts_near_a_row_end_and_tiny_pictures_are_let_through() {
+        let (w, h, mcu) = (640, 480, (16, 16));
+        let clean = picture(w, h, scene);
+        assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 1), 50.0)), None);
+        assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 39), 50.0)), None);
+        assert_eq!(run(64, 32, mcu, &picture(64, 32, scene)), None);
+    }
+}

@@ -137,7 +137,6 @@ pub fn find(width: u32, height: u32, mcu: (u32, u32), mut luma_row: impl FnMut(u
         for levels in suggested.into_iter().flatten().flatten() {
             let tol = tolerance(levels);
             let shows = |s: f32| (s - levels).abs() <= tol;
-            // Prefix counts: next[..c] showing it, and top[c..] showing it.
             // Prefix counts of the MCUs showing it: in row r + 1 left of c
             // (`left`, a drift's lower step) and in row r from c on
             // (`right`, its upper step); and the two complements, row r
@@ -149,11 +148,11 @@ pub fn find(width: u32, height: u32, mcu: (u32, u32), mut luma_row: impl FnMut(u
             for c in 0..=cols - MIN_RUN {
                 if c >= MIN_RUN {
                     let (n_left, n_right) = (c as f32, (cols - c) as f32);
-                    let steps = left as f32 >= MIN_AGREEING * n_left && right as f32 >= MIN_AGREEING * n_right;
+                    let stepped = left as f32 >= MIN_AGREEING * n_left && right as f32 >= MIN_AGREEING * n_right;
                     // A straight edge across the row steps on both sides of c.
                     let only_there =
                         above_left as f32 <= MAX_ELSEWHERE * n_left && below_right as f32 <= MAX_ELSEWHERE * n_right;
-                    if steps && only_there {
+                    if stepped && only_there {
                         let evidence = left + right;
                         if best.is_none_or(|(e, _)| evidence > e) {
                             let levels = levels.round().clamp(f32::from(i16::MIN), f32::from(i16::MAX)) as i16;

@@ -105,17 +105,49 @@ pub fn find(width: u32, height: u32, mcu: (u32, u32), mut luma_row: impl FnMut(u
     if cols < 2 * MIN_RUN || rows < 3 {
         return None;
     }
-    // steps[r * cols + c]: the median corrected step at the top edge of MCU (r, c), r >= 1.
-    let mut steps = vec![0f32; rows * cols];
-    let mut lines: [Vec<f32>; 4] = std::array::from_fn(|_| vec![0f32; width as usize]);
-    let mut unit = vec![0f32; unit_w];
-    let mut scratch = Vec::with_capacity(cols);
+    SCRATCH.with_borrow_mut(|s| find_in(s, width as usize, (cols, rows), (unit_w, unit_h), &mut luma_row))
+}
+
+/// Per thread, reused: the buffers of [`find`], so a stream of frames does
+/// not allocate per frame.
+#[derive(Debug, Default)]
+struct Scratch {
+    /// `steps[r * cols + c]`: the median corrected step at the top edge of
+    /// MCU (r, c), r >= 1.
+    steps: Vec<f32>,
+    /// Luma of the rows y0 - 2, y0 - 1, y0 and y0 + 1 around an MCU edge.
+    lines: [Vec<f32>; 4],
+    unit: Vec<f32>,
+    candidates: Vec<f32>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+}
+
+/// [`find`] on `cols` x `rows` whole MCUs of `unit_w` x `unit_h` pixels.
+fn find_in(
+    s: &mut Scratch,
+    width: usize,
+    (cols, rows): (usize, usize),
+    (unit_w, unit_h): (usize, usize),
+    luma_row: &mut impl FnMut(u32, &mut [f32]),
+) -> Option<LumaDrift> {
+    let Scratch { steps, lines, unit, candidates: scratch } = s;
+    steps.clear();
+    steps.resize(rows * cols, 0.0);
+    for line in lines.iter_mut() {
+        line.clear();
+        line.resize(width, 0.0);
+    }
+    unit.clear();
+    unit.resize(unit_w, 0.0);
     for r in 1..rows {
         let y0 = (r * unit_h) as u32;
         for (k, line) in lines.iter_mut().enumerate() {
             luma_row(y0 + k as u32 - 2, line);
         }
-        let [above2, above, below, below2] = &lines;
+        let [above2, above, below, below2] = &*lines;
         for c in 0..cols {
             for (i, v) in unit.iter_mut().enumerate() {
                 let x = c * unit_w + i;
@@ -127,13 +159,13 @@ pub fn find(width: u32, height: u32, mcu: (u32, u32), mut luma_row: impl FnMut(u
             // smooth: skip the median when under half the steps are that
             // large (then the median is smaller).
             let large = unit.iter().filter(|v| v.abs() >= SHOWN_LEVELS).count();
-            steps[r * cols + c] = if 2 * large < unit.len() { 0.0 } else { median(&mut unit) };
+            steps[r * cols + c] = if 2 * large < unit.len() { 0.0 } else { median(unit) };
         }
     }
     let mut best: Option<(usize, LumaDrift)> = None;
     for r in 1..rows - 1 {
         let (top, next) = (&steps[r * cols..(r + 1) * cols], &steps[(r + 1) * cols..(r + 2) * cols]);
-        let suggested = [candidates(top, &mut scratch), candidates(next, &mut scratch)];
+        let suggested = [candidates(top, scratch), candidates(next, scratch)];
         for levels in suggested.into_iter().flatten().flatten() {
             let tol = tolerance(levels);
             let shows = |s: f32| (s - levels).abs() <= tol;
@@ -186,10 +218,8 @@ pub fn check_rgb(image: &RgbImage, summary: &JpegSummary) -> Result<(), LumaDrif
     let Some(mcu) = mcu_size(summary) else { return Ok(()) };
     let (w, h) = image.dimensions();
     let row_bytes = w as usize * 3;
-    match find(w, h, mcu, |y, out| luma_of_rgb(&image.as_raw()[y as usize * row_bytes..][..row_bytes], out)) {
-        Some(drift) => Err(drift),
-        None => Ok(()),
-    }
+    find(w, h, mcu, |y, out| luma_of_rgb(&image.as_raw()[y as usize * row_bytes..][..row_bytes], out))
+        .map_or(Ok(()), Err)
 }
 
 /// The test on decoded pixels (RGB, or YCbCr planes whose luma is read as is).
@@ -202,15 +232,12 @@ pub fn check_pixels(pixels: &Pixels, summary: &JpegSummary) -> Result<(), LumaDr
     let Some(mcu) = mcu_size(summary) else { return Ok(()) };
     let (w, h) = planes.dimensions();
     let (luma, stride) = (planes.planes().0, planes.luma_stride());
-    let found = find(w, h, mcu, |y, out| {
+    find(w, h, mcu, |y, out| {
         for (o, &v) in out.iter_mut().zip(&luma[y as usize * stride..][..w as usize]) {
             *o = f32::from(v);
         }
-    });
-    match found {
-        Some(drift) => Err(drift),
-        None => Ok(()),
-    }
+    })
+    .map_or(Ok(()), Err)
 }
 
 /// The median of `v` (the upper one of an even count); NaN-free input.

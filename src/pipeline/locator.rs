@@ -6,15 +6,26 @@
 //! from the blur and the smallest marker. Their boxes are mapped back to the
 //! frame, rounded outwards, before the face ellipses are placed, so
 //! [`Located`] is always in the frame's own pixels.
+//!
+//! **Buffers per thread, state per camera.** What a camera must keep from
+//! frame to frame is small: its filters, held boxes and size memory. What
+//! each frame rewrites from scratch is large: the working-size frame, the
+//! blur's two passes, the η map and the integral image (1.3 MB at the
+//! usual 320x240). Those live in one [`FrameBuffers`] per thread, lent to
+//! whichever camera's frame the thread runs, so a mask thread serving 80
+//! cameras reuses one set that stays in its cache instead of pulling 80
+//! sets through it.
 
 use super::{FaceLocator, Located};
 use crate::codec::Pixels;
 use crate::masking::{FaceMapping, Faces};
 use crate::params::{Params, linear_scale};
+use crate::tracking::IntegralImage;
 use crate::tracking::{DEFAULT_DT_S, Track, TrackKind, Tracker, TrackerError};
 use crate::vision::working::{Shrinker, to_frame_box, working_factor, working_size};
-use crate::vision::{Detector, DetectorError, EtaMap, EtaTable};
+use crate::vision::{DetectBuffers, Detector, DetectorError, EtaMap, EtaTable};
 use image::RgbImage;
+use std::cell::RefCell;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -34,9 +45,21 @@ pub struct MarkerLocator {
     face: FaceMapping,
     /// The frame size seen last and its working factor.
     working: Option<((u32, u32), u32)>,
+}
+
+/// Everything one frame's location rewrites from scratch (see the module
+/// docs): nothing in it is read before it is written in the same frame.
+#[derive(Debug, Default)]
+struct FrameBuffers {
     shrinker: Shrinker,
-    /// The working frame's η map, reused frame to frame.
+    detect: DetectBuffers,
     eta: EtaMap,
+    table: IntegralImage,
+}
+
+thread_local! {
+    /// This thread's [`FrameBuffers`], lent to each frame it locates.
+    static FRAME_BUFFERS: RefCell<FrameBuffers> = RefCell::new(FrameBuffers::default());
 }
 
 impl MarkerLocator {
@@ -55,7 +78,7 @@ impl MarkerLocator {
         // detector's, as filled in from the model's labelled marker sizes.
         let params = Params { detector: *detector.params(), ..params };
         let tracker = if tracking { Some(Tracker::new(params, seed)?) } else { None };
-        Ok(Self { detector, tracker, face, working: None, shrinker: Shrinker::new(), eta: EtaMap::filled(0, 0, 0) })
+        Ok(Self { detector, tracker, face, working: None })
     }
 
     pub fn is_tracking(&self) -> bool {
@@ -112,6 +135,10 @@ enum Frame<'a> {
 
 impl MarkerLocator {
     fn locate_pixels_at(&mut self, frame: Frame<'_>, dt_s: Option<f32>) -> Located {
+        FRAME_BUFFERS.with_borrow_mut(|buffers| self.locate_with(frame, dt_s, buffers))
+    }
+
+    fn locate_with(&mut self, frame: Frame<'_>, dt_s: Option<f32>, buffers: &mut FrameBuffers) -> Located {
         let started = Instant::now();
         let size = match frame {
             Frame::Rgb(image) => image.dimensions(),
@@ -119,15 +146,18 @@ impl MarkerLocator {
         };
         let factor = self.factor_for(size.0, size.1);
         // The working frame: shrunk from RGB, or made from the planes directly.
+        let FrameBuffers { shrinker, detect, eta, table } = buffers;
         let working = match frame {
-            Frame::Rgb(image) => self.shrinker.shrink(image, factor),
-            Frame::Yuv420(planes) => self.shrinker.shrink_yuv420(planes, factor),
+            Frame::Rgb(image) => shrinker.shrink(image, factor),
+            Frame::Yuv420(planes) => shrinker.shrink_yuv420(planes, factor),
         };
-        let mut markers = self.detector.detect_into(working, &mut self.eta);
+        let mut markers = self.detector.detect_with(working, eta, detect);
         let detected_at = Instant::now();
         let mut tracks = match self.tracker.as_mut() {
             // After a reset the tracker has no filter the interval could move.
-            Some(tracker) => tracker.update(&self.eta, &markers.detections, dt_s.unwrap_or(DEFAULT_DT_S)).to_vec(),
+            Some(tracker) => {
+                tracker.update_with_table(eta, &markers.detections, dt_s.unwrap_or(DEFAULT_DT_S), table).to_vec()
+            }
             None => Vec::new(),
         };
         let tracked_at = Instant::now();
@@ -271,6 +301,46 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn cameras_sharing_a_threads_buffers_get_what_each_gets_alone() {
+        // Three tracking cameras take turns on one thread: two of one size
+        // (the buffers keep their shape, and hold the other camera's frame),
+        // one of another size and working factor (they are reshaped). Each
+        // must see exactly what it sees on a thread of its own.
+        let big = frame();
+        let hat_at = |x0: u32, y0: u32| {
+            RgbImage::from_fn(640, 480, move |x, y| {
+                let hat = (x0..x0 + 36).contains(&x) && (y0..y0 + 22).contains(&y);
+                if hat { YELLOW } else { GRAY }
+            })
+        };
+        let (small, other) = (hat_at(300, 200), hat_at(100, 350));
+        let run = |image: &RgbImage, shift: u32, locator: &mut MarkerLocator| {
+            // The hat moves by `shift` px a frame: the filters have work to do.
+            let moved =
+                RgbImage::from_fn(image.width(), image.height(), |x, y| *image.get_pixel(x.saturating_sub(shift), y));
+            let located = locator.locate(&moved, Some(0.1));
+            (located.tracks, located.faces)
+        };
+        let alone = |image: RgbImage| {
+            std::thread::spawn(move || {
+                let mut l = locator(8, true);
+                (0..6).map(|i| run(&image, 3 * i, &mut l)).collect::<Vec<_>>()
+            })
+            .join()
+            .expect("no panic")
+        };
+        let cameras = [big, small, other];
+        let want: Vec<_> = cameras.iter().map(|image| alone(image.clone())).collect();
+        let mut locators: Vec<_> = cameras.iter().map(|_| locator(8, true)).collect();
+        for i in 0..6 {
+            for (c, (image, l)) in cameras.iter().zip(&mut locators).enumerate() {
+                assert_eq!(run(image, 3 * i, l), want[c][i as usize], "camera {c}, frame {i}");
+            }
+        }
+        assert!(want.iter().flatten().all(|(tracks, _)| !tracks.is_empty()), "{want:?}");
     }
 
     #[test]

@@ -194,6 +194,30 @@ impl Tracker {
     /// filter, then the held boxes, then uncovered detections and bridges
     /// (see the module docs).
     pub fn update(&mut self, eta: &EtaMap, detections: &[Detection], dt_s: f32) -> &[Track] {
+        self.track(eta, detections, dt_s);
+        &self.tracks
+    }
+
+    /// [`Tracker::update`] with the integral image lent by the caller. The
+    /// table is rebuilt from `eta` every frame, so nothing in it outlives
+    /// the frame: the proxy's mask threads lend one table to all the
+    /// cameras they serve (it stays in the cache), and a camera's tracker
+    /// holds none between frames.
+    pub fn update_with_table(
+        &mut self,
+        eta: &EtaMap,
+        detections: &[Detection],
+        dt_s: f32,
+        table: &mut IntegralImage,
+    ) -> &[Track] {
+        std::mem::swap(&mut self.table, table);
+        self.track(eta, detections, dt_s);
+        std::mem::swap(&mut self.table, table);
+        &self.tracks
+    }
+
+    /// The body of [`Tracker::update`]; fills `self.tracks`.
+    fn track(&mut self, eta: &EtaMap, detections: &[Detection], dt_s: f32) {
         let (width, height) = (eta.width(), eta.height());
         if self.frame != Some((width, height)) {
             self.reset();
@@ -202,7 +226,7 @@ impl Tracker {
         }
         self.tracks.clear();
         if width == 0 || height == 0 {
-            return &self.tracks;
+            return;
         }
         // The hold clock takes the real interval (a stall expires holds),
         // capped so that +∞ cannot poison it.
@@ -256,7 +280,6 @@ impl Tracker {
         if t.bridge_gaps {
             self.add_bridges();
         }
-        &self.tracks
     }
 
     /// Step 7: unions of box pairs split by a narrow gap.

@@ -86,6 +86,15 @@ impl GaussianBlur {
 
     /// Blurs `src` into `dst`, resizing `dst` to `src`'s size if needed.
     pub fn apply(&mut self, src: &RgbImage, dst: &mut RgbImage) {
+        let mut rows_q7 = std::mem::take(&mut self.rows_q7);
+        self.apply_with(src, dst, &mut rows_q7);
+        self.rows_q7 = rows_q7;
+    }
+
+    /// [`apply`](Self::apply) with the horizontal pass's buffer lent by the
+    /// caller (resized as needed), so that one buffer can serve the
+    /// frames of many cameras in turn and stay in the cache.
+    pub fn apply_with(&self, src: &RgbImage, dst: &mut RgbImage, rows_q7: &mut Vec<u16>) {
         let (width, height) = src.dimensions();
         if dst.dimensions() != (width, height) {
             *dst = RgbImage::new(width, height);
@@ -100,10 +109,10 @@ impl GaussianBlur {
         let stride = width as usize * 3;
         let radius = kernel.radius;
         let weights = &kernel.weights_q16;
-        self.rows_q7.resize(stride * height as usize, 0);
+        rows_q7.resize(stride * height as usize, 0);
 
         let src_raw: &[u8] = src.as_raw();
-        self.rows_q7.par_chunks_mut(stride).zip(src_raw.par_chunks(stride)).for_each_init(
+        rows_q7.par_chunks_mut(stride).zip(src_raw.par_chunks(stride)).for_each_init(
             || vec![0u16; stride + 6 * radius],
             |padded, (out, row)| {
                 pad_row_q7(row, radius, padded);
@@ -112,7 +121,7 @@ impl GaussianBlur {
             },
         );
 
-        let rows_q7 = &self.rows_q7;
+        let rows_q7: &[u16] = rows_q7;
         let last_row = height as usize - 1;
         let dst_raw: &mut [u8] = dst.as_mut();
         dst_raw.par_chunks_mut(stride).enumerate().for_each_init(

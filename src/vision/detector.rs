@@ -83,6 +83,18 @@ pub struct Markers {
     pub rejected: Rejections,
 }
 
+/// The buffers a frame's detection rewrites from scratch: the blur's two
+/// passes, as large as the frame in RGB (0.7 MB at 320x240). Nothing in
+/// them outlives the frame, so one set can serve many cameras' frames in
+/// turn ([`Detector::detect_with`]) and stay in the cache.
+#[derive(Debug, Clone, Default)]
+pub struct DetectBuffers {
+    /// The blur's horizontal pass, Q7.
+    rows_q7: Vec<u16>,
+    /// The blurred frame the classifier reads.
+    blurred: RgbImage,
+}
+
 /// Finds markers in frames. Holds scratch buffers, so one detector serves
 /// one sequential stream of frames; clones share the table.
 #[derive(Debug, Clone)]
@@ -91,7 +103,8 @@ pub struct Detector {
     params: DetectorParams,
     /// The blur for the last frame size seen.
     blur: Option<((u32, u32), GaussianBlur)>,
-    blurred: RgbImage,
+    /// For [`Detector::detect`] and [`Detector::detect_into`].
+    buffers: DetectBuffers,
     finder: ComponentFinder,
     components: Vec<Component>,
 }
@@ -122,7 +135,7 @@ impl Detector {
             table,
             params,
             blur: None,
-            blurred: RgbImage::new(0, 0),
+            buffers: DetectBuffers::default(),
             finder: ComponentFinder::new(),
             components: Vec::new(),
         })
@@ -157,15 +170,26 @@ impl Detector {
     /// frame), so that a stream of frames of one size allocates no map per
     /// frame: the per-frame path.
     pub fn detect_into(&mut self, image: &RgbImage, eta: &mut EtaMap) -> Markers {
+        let mut buffers = std::mem::take(&mut self.buffers);
+        let markers = self.detect_with(image, eta, &mut buffers);
+        self.buffers = buffers;
+        markers
+    }
+
+    /// [`Detector::detect_into`] with the blur's buffers lent by the
+    /// caller: the proxy's mask threads lend theirs, so a camera's
+    /// detector holds none between frames.
+    pub fn detect_with(&mut self, image: &RgbImage, eta: &mut EtaMap, buffers: &mut DetectBuffers) -> Markers {
         let (width, height) = image.dimensions();
         if self.blur.as_ref().is_none_or(|(size, _)| *size != (width, height)) {
             self.blur = Some(((width, height), GaussianBlur::new(self.blur_sigma_for(width, height))));
         }
-        if let Some((_, blur)) = self.blur.as_mut() {
-            blur.apply(image, &mut self.blurred);
+        let DetectBuffers { rows_q7, blurred } = buffers;
+        if let Some((_, blur)) = self.blur.as_ref() {
+            blur.apply_with(image, blurred, rows_q7);
         }
         eta.reshape(width, height);
-        self.table.classify_into(&self.blurred, eta.as_raw_mut());
+        self.table.classify_into(blurred, eta.as_raw_mut());
         self.finder.find(eta.as_raw(), width, self.table.threshold_q(), &mut self.components);
 
         select_markers(&self.components, &self.params, width, height)

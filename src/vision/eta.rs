@@ -7,7 +7,7 @@ use crate::geometry::MarkerBox;
 ///
 /// The detector builds it once per frame; the tracker's observation model
 /// (eqs. 14-18) reads it through an integral image.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct EtaMap {
     width: u32,
     height: u32,

@@ -24,7 +24,7 @@ pub mod working;
 
 pub use adaboost::{Model, ModelError, Polarity, Stump, TrainingSummary};
 pub use blur::{GaussianBlur, gaussian_blur};
-pub use detector::{Detector, DetectorError, DetectorOutput, Markers, Rejections};
+pub use detector::{DetectBuffers, Detector, DetectorError, DetectorOutput, Markers, Rejections};
 pub use eta::{Detection, EtaMap};
 pub use features::{Dim, FeatureSet, features9};
 pub use samples::{Label, Sample};

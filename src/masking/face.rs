@@ -41,11 +41,15 @@ pub struct FaceMapping {
     /// Vertical semi-axis of the face ellipse, in marker heights.
     pub radius_y: f32,
     /// Height / width of a whole marker's box as the detector reports it.
-    /// A box of another shape is first grown (never shrunk), about its
-    /// center, to this aspect: a marker seen only in part (one side of a
-    /// hat in shade, the brim lost to the blur, an occluder, the frame's
-    /// edge) gives a box short along one side only, and the face it belongs
-    /// to is as large as the whole marker's. `None`: the box as it is.
+    /// A box of another shape is first grown (never shrunk) to this
+    /// aspect: a marker seen only in part (one side of a hat in shade, the
+    /// brim lost to the blur, an occluder, the frame's edge) gives a box
+    /// short along one side only, and the face it belongs to is as large
+    /// as the whole marker's. A box too flat is grown about its center. A
+    /// box too narrow gets the missing width on *each* side: the part seen
+    /// may be either end of the marker (which side of a hat is lit, or
+    /// which side an occluder leaves, is not known), so the cover spans
+    /// both placements. `None`: the box as it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub marker_aspect: Option<f32>,
 }
@@ -55,9 +59,12 @@ pub struct FaceMapping {
 /// 155 detected hats): the detected box's height / width is 0.56 / 0.81 /
 /// 1.14 at the 10th / 50th / 90th percentile, and the boxes that left part
 /// of a face visible were the partial ones at either end. Completing boxes
-/// to 0.7 covered 31 of the 56 faces that were left partly visible with
-/// the box as it was (1.6x the ellipse area); checked on
-/// `hardhat-workers-4x3-red` (15 of 21). The simulator's full domes
+/// to 0.7 about their center covered 31 of the 56 faces that were left
+/// partly visible with the box as it was (1.6x the ellipse area); checked
+/// on `hardhat-workers-4x3-red` (15 of 21). Widening a too-narrow box on
+/// both sides instead (see [`FaceMapping::marker_aspect`]) left 14 faces
+/// partly visible instead of 20 on the yellow set, 5 instead of 6 on the
+/// red one, for 18% and 22% more ellipse area. The simulator's full domes
 /// (about 0.6) grow slightly.
 pub const HAT_MARKER_ASPECT: f32 = 0.7;
 
@@ -104,7 +111,12 @@ impl FaceMapping {
     /// The face ellipse for one marker box.
     pub fn face_ellipse(&self, marker: &MarkerBox) -> Ellipse {
         let (w, h) = match self.marker_aspect {
-            Some(k) => (marker.w.max(marker.h / k), marker.h.max(marker.w * k)),
+            // See `marker_aspect`: a too-narrow box is widened by the
+            // missing width on both sides, a too-flat one about its center.
+            Some(k) => {
+                let missing_w = (marker.h / k - marker.w).max(0.0);
+                (marker.w + 2.0 * missing_w, marker.h.max(marker.w * k))
+            }
             None => (marker.w, marker.h),
         };
         Ellipse {
@@ -215,10 +227,15 @@ mod tests {
         let top = MarkerBox::new(100.0, 100.0 - 0.25 * 40.0 * k, 40.0, 0.5 * 40.0 * k);
         let from_top = hat.face_ellipse(&top);
         assert_eq!((from_top.rx, from_top.ry), (e.rx, e.ry));
-        // One side in shade: a narrow box still gets the whole hat's width.
+        // One side in shade: a box on either half of the hat (which half
+        // is not known) still covers the face under the whole hat, here
+        // the largest measured one (module docs).
+        let face = face_at(40.0, 40.0 * k, (0.0, 1.3), (0.60, 1.28));
+        for x in [90.0, 110.0] {
+            let side = MarkerBox::new(x, 100.0, 20.0, 40.0 * k);
+            assert_inside(&hat.face_ellipse(&side), &face, &format!("half hat at {x}"));
+        }
         let side = MarkerBox::new(90.0, 100.0, 20.0, 40.0 * k);
-        let from_side = hat.face_ellipse(&side);
-        assert!(from_side.rx >= e.rx && from_side.ry >= e.ry, "{from_side:?} vs {e:?}");
         // Never shrunk.
         for b in [top, side, whole] {
             let plain = FaceMapping { marker_aspect: None, ..hat }.face_ellipse(&b);

@@ -4,7 +4,7 @@
 use crate::codec::DecodeLimits;
 use crate::params::DetectorParams;
 use crate::vision::calibrate::{
-    CalibrateOptions, LABEL_BACKGROUND, LABEL_MARKER, LabeledImage, SplitFigures, calibrate,
+    CalibrateOptions, LABEL_BACKGROUND, LABEL_MARKER, LIGHTING_GAINS, LabeledImage, SplitFigures, calibrate,
 };
 use crate::vision::features::FeatureSet;
 use crate::vision::samples::{self, Sample};
@@ -52,6 +52,11 @@ pub struct TrainArgs {
     /// Weight samples by pixel count only (eqs. 2-3), not class-balanced.
     #[arg(long)]
     no_balance: bool,
+    /// Train on the labelled colors only, as the paper does: without their
+    /// copies under less and more light (with --image/--mask; see
+    /// docs/evaluation.md, "Training frames a camera has not seen").
+    #[arg(long)]
+    no_lighting_variants: bool,
     /// Share of the background weight given to a uniform prior over all colors, in [0, 1).
     #[arg(long, value_name = "SHARE", default_value_t = crate::vision::train::DEFAULT_COLOR_PRIOR)]
     color_prior: f64,
@@ -144,6 +149,7 @@ fn run_labels(args: &TrainArgs) -> anyhow::Result<()> {
         seed: args.seed,
         passes: args.calibrate,
         detector: DetectorParams::default(),
+        lighting_gains: if args.no_lighting_variants { &[] } else { &LIGHTING_GAINS },
     };
     let started = Instant::now();
     let calibration = calibrate(

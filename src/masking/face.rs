@@ -107,7 +107,33 @@ impl MarkerPreset {
     }
 }
 
+/// A box more than this many times as tall as a whole marker of its width
+/// ([`FaceMapping::marker_aspect`]) is taken to hold a marker at its top,
+/// merged with something of its color below it: a red hat over a red
+/// coverall, a yellow hat over a brown-yellow jacket. Its face is then
+/// inside the box, under its top, and the whole box's ellipse (placed below
+/// the box's center) misses it. Such boxes come from models that find
+/// more of a marker's colors: on real footage trained with lighting
+/// variants ([`crate::vision::calibrate::LIGHTING_GAINS`]) from frames
+/// picked at random, 276 -> 262 faces missed with this (docs/evaluation.md,
+/// "Training frames a camera has not seen").
+pub const MERGED_BELOW_FACTOR: f32 = 2.0;
+
 impl FaceMapping {
+    /// The ellipses that cover the face of one marker box: the face
+    /// ellipse ([`FaceMapping::face_ellipse`]) and, for a box more than
+    /// [`MERGED_BELOW_FACTOR`] times as tall as a whole marker of its
+    /// width, also the face ellipse of its top cut to the marker's aspect:
+    /// which of the two the box is, a marker or a marker merged with what
+    /// is below it, is not known, so both are covered.
+    pub fn face_ellipses(&self, marker: &MarkerBox) -> impl Iterator<Item = Ellipse> + use<> {
+        let top = self.marker_aspect.filter(|&k| marker.h > MERGED_BELOW_FACTOR * k * marker.w).map(|k| {
+            let h = k * marker.w;
+            self.face_ellipse(&MarkerBox::new(marker.x, marker.y - marker.h / 2.0 + h / 2.0, marker.w, h))
+        });
+        std::iter::once(self.face_ellipse(marker)).chain(top)
+    }
+
     /// The face ellipse for one marker box.
     pub fn face_ellipse(&self, marker: &MarkerBox) -> Ellipse {
         let (w, h) = match self.marker_aspect {
@@ -242,5 +268,31 @@ mod tests {
             let grown = hat.face_ellipse(&b);
             assert!(grown.rx >= plain.rx && grown.ry >= plain.ry);
         }
+    }
+
+    #[test]
+    fn a_hat_merged_with_a_jacket_of_its_color_gets_its_face_covered_too() {
+        let hat = MarkerPreset::Hat.mapping();
+        let k = HAT_MARKER_ASPECT;
+        // A whole hat, and that hat merged with a jacket below it into one
+        // box four hats tall.
+        let whole = MarkerBox::new(100.0, 100.0, 40.0, 40.0 * k);
+        assert_eq!(hat.face_ellipses(&whole).collect::<Vec<_>>(), vec![hat.face_ellipse(&whole)]);
+        let top = 100.0 - 20.0 * k;
+        let merged = MarkerBox::new(100.0, top + 80.0 * k, 40.0, 160.0 * k);
+        let face = face_at(40.0, 40.0 * k, (0.0, 1.3), (0.60, 1.28));
+        // The whole box's ellipse is placed below its center: it misses the face.
+        let below = hat.face_ellipse(&merged);
+        assert!(!below.contains(face.x, face.y - face.ry), "{below:?}");
+        let both: Vec<Ellipse> = hat.face_ellipses(&merged).collect();
+        assert_eq!(both.len(), 2);
+        assert_eq!(both[0], below);
+        assert_inside(&both[1], &face, "the top of a merged box");
+        // Just under the limit: one ellipse.
+        let tall = MarkerBox { h: MERGED_BELOW_FACTOR * k * 40.0 * 0.99, ..whole };
+        assert_eq!(hat.face_ellipses(&tall).count(), 1);
+        // Without a marker aspect (the vest) the box is taken as it is.
+        let vest = MarkerPreset::Vest.mapping();
+        assert_eq!(vest.face_ellipses(&merged).count(), 1);
     }
 }

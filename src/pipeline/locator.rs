@@ -174,11 +174,11 @@ impl MarkerLocator {
                 let tops =
                     merged_tops.map(|(bbox, confidence)| Track { id: 0, bbox, confidence, kind: TrackKind::MergedTop });
                 tracks.extend(tops);
-                tracks.iter().map(|t| self.face.face_ellipse(&t.bbox)).collect()
+                tracks.iter().flat_map(|t| self.face.face_ellipses(&t.bbox)).collect()
             }
             None => {
                 let boxes = markers.detections.iter().map(|d| d.bbox).chain(merged_tops.map(|(bbox, _)| bbox));
-                boxes.map(|b| self.face.face_ellipse(&b)).collect()
+                boxes.flat_map(|b| self.face.face_ellipses(&b)).collect()
             }
         };
         Located {

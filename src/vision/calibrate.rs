@@ -15,8 +15,15 @@
 //!   copies of the training pixels. The split is by *area*: each image is
 //!   cut into tiles of [`TILE_PX`] (at 640x480); a seeded share of the tiles
 //!   is held out, and each labelled marker goes, whole, to the split of the
-//!   tile holding its center. The model returned is the one trained on the
-//!   training split, so the validation figures describe exactly it.
+//!   tile holding its center. The figures are those of a model trained on
+//!   the training split alone. The model returned is then trained once
+//!   more, with the same options, on every labelled pixel: a camera has a
+//!   few labelled frames, and a quarter of them is too much to leave out
+//!   of the model (measured on real footage trained from frames picked at
+//!   random, docs/evaluation.md, "Training frames a camera has not seen":
+//!   faces missed 15.2% -> 12.7%). Its
+//!   sizes and image reports are its own, and its validation figures, if
+//!   anything, understate it.
 //! * **Found** means what the detector would do: the image is blurred with
 //!   the model's σ_l, classified, grouped into components and put through
 //!   ζ₁, ζ₂, ζ₃ (as derived below) and the fill test, and a labelled
@@ -27,6 +34,8 @@
 //! * **Calibration passes** (7.1): the labelled training pixels the model
 //!   gets wrong are added to the samples once more (their weight doubles),
 //!   and the model is trained again.
+//! * **Lighting variants** ([`LIGHTING_GAINS`]): every labelled pixel also
+//!   trains as the same surface under less and more light.
 
 use super::adaboost::Model;
 use super::blur::gaussian_blur;
@@ -67,6 +76,25 @@ pub const MAX_USABLE_FPR: f64 = 0.01;
 pub const MAX_PASSES: usize = 20;
 /// Cap on labelled images.
 pub const MAX_IMAGES: usize = 10_000;
+/// The default [`CalibrateOptions::lighting_gains`], an extension beyond
+/// the paper: a labelled pixel also trains as the same surface under a
+/// little less and a little more light, its 8-bit RGB scaled by 2^(±1/3)
+/// (and clamped), as a camera's exposure and a hat's shaded and lit sides
+/// shift it. A few training frames show a marker under a few lights, and
+/// the uniform color prior ([`super::train::TrainOptions::color_prior`])
+/// makes every color they do not show background: without this a hat lit
+/// a little more brightly than in the labels, or in shade, is not marker
+/// color at all. Background pixels get the same variants, so the classes
+/// keep their balance and a background color stays background in any of
+/// these lights. Measured (docs/evaluation.md, "Training frames a camera
+/// has not seen") on real footage trained from frames picked at random,
+/// after the refit on every label: faces missed 12.7% -> 11.2% and face
+/// pixels visible 4.5% -> 3.5%, for 16.8% -> 18.2% of other people's face
+/// pixels painted; scaling by 2^(±2/3) as well missed as many faces and
+/// painted more. On the synthetic suite, faces missed rose (98 -> 113 on
+/// average over three seeds, with the refit) at the same share of face
+/// pixels visible.
+pub const LIGHTING_GAINS: [f32; 2] = [0.79, 1.26];
 /// Cap on reported regions (false detections, missed markers) per image.
 pub const MAX_REGIONS_PER_IMAGE: usize = 5;
 
@@ -145,6 +173,10 @@ pub struct CalibrateOptions {
     /// The detector's parameters (stated at 640x480), for "found"; ζ₁, ζ₂,
     /// ζ₃ left unset are derived from the labelled markers.
     pub detector: DetectorParams,
+    /// Each labelled training pixel is also added with its color scaled by
+    /// each of these gains (see [`LIGHTING_GAINS`]). Empty: the labelled
+    /// colors only, as the paper trains.
+    pub lighting_gains: &'static [f32],
 }
 
 impl Default for CalibrateOptions {
@@ -155,6 +187,7 @@ impl Default for CalibrateOptions {
             seed: 0,
             passes: 0,
             detector: DetectorParams::default(),
+            lighting_gains: &LIGHTING_GAINS,
         }
     }
 }
@@ -371,7 +404,7 @@ pub fn calibrate(
 
     let mut counts = ColorCounts::default();
     for (li, p) in images.iter().zip(&prepared) {
-        add_training_pixels(&mut counts, li, p, None);
+        add_labelled_pixels(&mut counts, li, p, Split::Training, None, options.lighting_gains);
     }
     let train_options = TrainOptions { validation_fraction: 0.0, ..options.train };
     let mut passes = Vec::new();
@@ -394,12 +427,25 @@ pub fn calibrate(
         if pass == options.passes || mistakes_px == 0 {
             on_pass(&report);
             passes.push(report);
+            // The figures stay those of the model trained without the
+            // held-out tiles; the model kept is trained again with them (see
+            // the module docs), and its sizes and image reports are its own.
+            let (model, evaluated) = if any_validation {
+                for (li, p) in images.iter().zip(&prepared) {
+                    add_labelled_pixels(&mut counts, li, p, Split::Validation, None, options.lighting_gains);
+                }
+                let (refit, _) = train(&counts.into_samples(), &train_options, |_| {})?;
+                let evaluated = evaluate(&refit, images, &prepared, options, any_validation);
+                (refit, evaluated)
+            } else {
+                (model, evaluated)
+            };
             let model = model.with_marker_sizes(evaluated.sizes).with_figures(Some(figures.clone()));
             return Ok(Calibration { model, figures, images: evaluated.images, passes, marker_sizes: evaluated.sizes });
         }
         // 7.1: add the mistakes and train again.
         for ((li, p), r) in images.iter().zip(&prepared).zip(&evaluated.images) {
-            add_training_pixels(&mut counts, li, p, Some(&r.mistakes));
+            add_labelled_pixels(&mut counts, li, p, Split::Training, Some(&r.mistakes), options.lighting_gains);
         }
         let report = PassReport { mistakes_added_px: mistakes_px, ..report };
         on_pass(&report);
@@ -408,20 +454,45 @@ pub fn calibrate(
     }
 }
 
-/// Adds the labelled training pixels of one image (only those `mistakes`
-/// marks, when given) to the color counts.
-fn add_training_pixels(counts: &mut ColorCounts, li: &LabeledImage, p: &Prepared, mistakes: Option<&MistakeMap>) {
+/// Which of an image's labelled pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Split {
+    Training,
+    Validation,
+}
+
+/// Adds the labelled pixels of one split of one image (only those
+/// `mistakes` marks, when given) to the color counts, each also scaled by
+/// every gain of `lighting_gains`.
+fn add_labelled_pixels(
+    counts: &mut ColorCounts,
+    li: &LabeledImage,
+    p: &Prepared,
+    split: Split,
+    mistakes: Option<&MistakeMap>,
+    lighting_gains: &[f32],
+) {
+    let want = Some(split == Split::Validation);
     for (i, (px, &l)) in p.blurred.as_raw().chunks_exact(3).zip(li.labels.as_raw()).enumerate() {
-        if p.split[i] != Some(false) || mistakes.is_some_and(|m| m.data[i] == 0) {
+        if p.split[i] != want || mistakes.is_some_and(|m| m.data[i] == 0) {
             continue;
         }
+        let label = match l {
+            LABEL_MARKER => Label::Marker,
+            LABEL_BACKGROUND => Label::Background,
+            _ => continue,
+        };
         let rgb = [px[0], px[1], px[2]];
-        match l {
-            LABEL_MARKER => counts.add(Label::Marker, rgb),
-            LABEL_BACKGROUND => counts.add(Label::Background, rgb),
-            _ => {}
+        counts.add(label, rgb);
+        for &gain in lighting_gains {
+            counts.add(label, relit(rgb, gain));
         }
     }
+}
+
+/// `rgb` with every channel scaled by `gain`, rounded and clamped to 8 bits.
+fn relit(rgb: [u8; 3], gain: f32) -> [u8; 3] {
+    rgb.map(|c| (f32::from(c) * gain).round().clamp(0.0, 255.0) as u8)
 }
 
 fn prepare(li: &LabeledImage, options: &CalibrateOptions, rng: &mut impl Rng) -> Prepared {
@@ -872,5 +943,57 @@ mod tests {
         let small = LabeledImage { labels: GrayImage::new(10, 10), ..li };
         let err = calibrate(&[small], &CalibrateOptions::default(), |_, _| {}, |_| {}).unwrap_err();
         assert!(matches!(err, CalibrateError::LabelSize(_)));
+    }
+
+    #[test]
+    fn the_model_kept_learns_from_the_held_out_labels_too() {
+        let images: Vec<LabeledImage> = (0..2).map(|s| scene(s, 20)).collect();
+        let held_out = calibrate(&images, &CalibrateOptions::default(), |_, _| {}, |_| {}).unwrap();
+        let all = CalibrateOptions { validation_fraction: 0.0, ..CalibrateOptions::default() };
+        let all = calibrate(&images, &all, |_, _| {}, |_| {}).unwrap();
+        // The figures are those of a model that did not see the held-out
+        // tiles; the model is the one trained on every label.
+        let v = held_out.figures.validation.expect("a validation split");
+        assert!(v.marker_pixels > 0 && v.background_pixels > 0, "{}", v.describe());
+        assert!(held_out.figures.training.marker_pixels < all.figures.training.marker_pixels);
+        assert_eq!(held_out.model.stumps(), all.model.stumps());
+        assert_eq!(held_out.model.bias(), all.model.bias());
+        assert_eq!(held_out.marker_sizes, all.marker_sizes);
+    }
+
+    #[test]
+    fn a_marker_labelled_in_one_light_is_marker_in_a_little_more_or_less() {
+        // A hat color labelled marker in one light, against a few
+        // background colors; the rest of the color cube is the prior's.
+        let (w, h) = (200u32, 100u32);
+        let hat = [200u8, 160, 40];
+        let others = [[90u8, 90, 90], [40, 120, 50], [50, 70, 160], [120, 80, 60], [230, 230, 230]];
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let image = RgbImage::from_fn(w, h, |x, y| {
+            let shade = rng.random_range(0..24u8);
+            Rgb(if x < 100 {
+                [hat[0] - shade, hat[1] - shade, hat[2] + shade / 2]
+            } else {
+                others[(y as usize * others.len()) / h as usize]
+            })
+        });
+        let labels = GrayImage::from_fn(w, h, |x, _| Luma([if x < 100 { LABEL_MARKER } else { LABEL_BACKGROUND }]));
+        let li = LabeledImage { name: "hat".into(), image, labels };
+        let options = CalibrateOptions { validation_fraction: 0.0, ..CalibrateOptions::default() };
+        let with = calibrate(std::slice::from_ref(&li), &options, |_, _| {}, |_| {}).unwrap().model;
+        let paper = CalibrateOptions { lighting_gains: &[], ..options };
+        let without = calibrate(std::slice::from_ref(&li), &paper, |_, _| {}, |_| {}).unwrap().model;
+        for gain in [0.8, 0.9, 1.15, 1.25] {
+            let c = relit([hat[0] - 12, hat[1] - 12, hat[2] + 6], gain);
+            assert!(with.eta(c) >= 0.5, "{gain}: {c:?} eta {}", with.eta(c));
+        }
+        // Without the variants the prior takes the darker hat: why they exist.
+        let dark = relit([hat[0] - 12, hat[1] - 12, hat[2] + 6], 0.8);
+        assert!(without.eta(dark) < 0.5, "{dark:?} eta {}", without.eta(dark));
+        for c in others {
+            assert!(with.eta(c) < 0.5, "{c:?} eta {}", with.eta(c));
+        }
+        assert_eq!(relit([10, 200, 255], 1.5), [15, 255, 255]);
+        assert_eq!(relit([10, 200, 255], 0.5), [5, 100, 128]);
     }
 }

@@ -107,6 +107,16 @@ pub struct DetectorParams {
     /// starts a filter, so a pole of marker color costs one ellipse per
     /// frame, not a track. Default true; false gives the paper's behaviour.
     pub cover_merged_tops: bool,
+    /// An extension beyond the paper: a component too wide for a marker
+    /// (`Δx/Δy` above ζ₃) is often markers merged sideways with something
+    /// of their color (two hats touching, a hat against a yellow ceiling or
+    /// beam behind it), and ζ₃ alone drops it with every face under it.
+    /// Its columns at least half as tall as its tallest are cut into runs,
+    /// and each run that passes the marker tests on its own is painted like
+    /// a marker for that frame, never tracked ([`crate::vision::detector`]).
+    /// A strip of even thickness is one run as wide as the component, so it
+    /// costs nothing. Default true; false gives the paper's behaviour.
+    pub cover_merged_sides: bool,
     /// An extension beyond the paper: detection and tracking run on the
     /// frame shrunk by the largest whole factor up to this that keeps σ_l at
     /// least 1.5 px and ζ₁ at least 8 px at the smaller size (see
@@ -128,6 +138,7 @@ impl Default for DetectorParams {
             edge_min_pixels_fraction: 0.5,
             edge_min_marker_pixels: None,
             cover_merged_tops: true,
+            cover_merged_sides: true,
             max_downscale: 8,
         }
     }
@@ -204,6 +215,7 @@ impl DetectorParams {
             min_fill: 0.0,
             edge_min_pixels_fraction: 1.0,
             cover_merged_tops: false,
+            cover_merged_sides: false,
             max_downscale: 1,
             min_marker_pixels: Some(PAPER_MIN_MARKER_PIXELS),
             min_aspect: Some(PAPER_MIN_ASPECT),

@@ -22,7 +22,7 @@ use crate::masking::{FaceMapping, Faces};
 use crate::params::{Params, linear_scale};
 use crate::tracking::{DEFAULT_DT_S, IntegralImage, Track, TrackKind, Tracker, TrackerError};
 use crate::vision::working::{Shrinker, to_frame_box, working_factor, working_size};
-use crate::vision::{DetectBuffers, Detector, DetectorError, EtaMap, EtaTable};
+use crate::vision::{DetectBuffers, Detection, Detector, DetectorError, EtaMap, EtaTable};
 use image::RgbImage;
 use std::cell::RefCell;
 use std::sync::Arc;
@@ -166,18 +166,23 @@ impl MarkerLocator {
             d.pixels = d.pixels.saturating_mul(factor * factor);
         }
         tracks.iter_mut().for_each(|t| t.bbox = to_frame_box(&t.bbox, factor));
-        // Tops of components too tall for a marker: painted for this frame,
-        // never tracked (the detector's `merged_tops`).
-        let merged_tops = markers.merged_tops.iter().map(|d| (to_frame_box(&d.bbox, factor), d.confidence));
+        // Tops of components too tall for a marker and parts of those too
+        // wide: painted for this frame, never tracked (the detector's
+        // `merged_tops` and `merged_sides`).
+        let merged = |parts: &[Detection], kind: TrackKind| {
+            parts.iter().map(move |d| (to_frame_box(&d.bbox, factor), d.confidence, kind)).collect::<Vec<_>>()
+        };
+        let mut merged_parts = merged(&markers.merged_tops, TrackKind::MergedTop);
+        merged_parts.extend(merged(&markers.merged_sides, TrackKind::MergedSide));
         let ellipses = match self.tracker {
             Some(_) => {
-                let tops =
-                    merged_tops.map(|(bbox, confidence)| Track { id: 0, bbox, confidence, kind: TrackKind::MergedTop });
-                tracks.extend(tops);
+                let parts =
+                    merged_parts.iter().map(|&(bbox, confidence, kind)| Track { id: 0, bbox, confidence, kind });
+                tracks.extend(parts);
                 tracks.iter().flat_map(|t| self.face.face_ellipses(&t.bbox)).collect()
             }
             None => {
-                let boxes = markers.detections.iter().map(|d| d.bbox).chain(merged_tops.map(|(bbox, _)| bbox));
+                let boxes = markers.detections.iter().map(|d| d.bbox).chain(merged_parts.iter().map(|p| p.0));
                 boxes.flat_map(|b| self.face.face_ellipses(&b)).collect()
             }
         };

@@ -81,6 +81,11 @@ pub enum TrackKind {
     /// clothes of its color, [`crate::params::DetectorParams::cover_merged_tops`]),
     /// added by the locator after the tracker; lives for this frame only.
     MergedTop,
+    /// A part of a component too wide for a marker (markers merged sideways
+    /// with something of their color,
+    /// [`crate::params::DetectorParams::cover_merged_sides`]), added by the
+    /// locator after the tracker; lives for this frame only.
+    MergedSide,
 }
 
 /// One output box for a frame.

@@ -93,6 +93,21 @@ impl ComponentFinder {
         self.collect(out);
     }
 
+    /// Replaces `out` with the runs `(row, x0, x1)` (exclusive end) of
+    /// component `index` of the last [`ComponentFinder::find`], top to
+    /// bottom. O(runs of the whole frame); for the few components whose
+    /// shape is looked at more closely.
+    pub fn runs_of(&mut self, index: usize, out: &mut Vec<(u32, u32, u32)>) {
+        out.clear();
+        for i in 0..self.runs.len() {
+            let root = self.find_root(i as u32) as usize;
+            if self.slot.get(root).is_some_and(|&s| s as usize == index) {
+                let r = self.runs[i];
+                out.push((r.y, r.x0, r.x1));
+            }
+        }
+    }
+
     fn push_runs(&mut self, row: &[u8], y: u32, threshold_q: u8) {
         let mut x = 0;
         while x < row.len() {

@@ -66,6 +66,8 @@ pub struct DetectorOutput {
     pub eta: EtaMap,
     /// See [`Markers::merged_tops`].
     pub merged_tops: Vec<Detection>,
+    /// See [`Markers::merged_sides`].
+    pub merged_sides: Vec<Detection>,
     pub rejected: Rejections,
 }
 
@@ -80,6 +82,12 @@ pub struct Markers {
     /// they are not markers, so no filter is born on them. The components
     /// are also in `rejected.bad_aspect`.
     pub merged_tops: Vec<Detection>,
+    /// The parts of components too wide for a marker that pass the marker
+    /// tests on their own ([`DetectorParams::cover_merged_sides`]): markers
+    /// merged sideways with something of their color. Painted for this
+    /// frame only, like `merged_tops`; the components are also in
+    /// `rejected.bad_aspect`.
+    pub merged_sides: Vec<Detection>,
     pub rejected: Rejections,
 }
 
@@ -107,6 +115,8 @@ pub struct Detector {
     buffers: DetectBuffers,
     finder: ComponentFinder,
     components: Vec<Component>,
+    /// The runs of one component ([`merged_sides`]).
+    runs: Vec<(u32, u32, u32)>,
 }
 
 impl Detector {
@@ -138,6 +148,7 @@ impl Detector {
             buffers: DetectBuffers::default(),
             finder: ComponentFinder::new(),
             components: Vec::new(),
+            runs: Vec::new(),
         })
     }
 
@@ -162,8 +173,8 @@ impl Detector {
     /// blocking thread, never from a tokio worker.
     pub fn detect(&mut self, image: &RgbImage) -> DetectorOutput {
         let mut eta = EtaMap::filled(0, 0, 0);
-        let Markers { detections, merged_tops, rejected } = self.detect_into(image, &mut eta);
-        DetectorOutput { detections, eta, merged_tops, rejected }
+        let Markers { detections, merged_tops, merged_sides, rejected } = self.detect_into(image, &mut eta);
+        DetectorOutput { detections, eta, merged_tops, merged_sides, rejected }
     }
 
     /// [`Detector::detect`] writing the η map into `eta` (reshaped to the
@@ -192,7 +203,17 @@ impl Detector {
         self.table.classify_into(blurred, eta.as_raw_mut());
         self.finder.find(eta.as_raw(), width, self.table.threshold_q(), &mut self.components);
 
-        select_markers(&self.components, &self.params, width, height)
+        let mut markers = select_markers(&self.components, &self.params, width, height);
+        if self.params.cover_merged_sides && !markers.rejected.bad_aspect.is_empty() {
+            let scaled = Params { detector: self.params, ..Params::default() }.scaled_to(width, height).detector;
+            for (i, c) in self.components.iter().enumerate() {
+                if is_too_wide(c, &scaled) {
+                    self.finder.runs_of(i, &mut self.runs);
+                    merged_sides(c, &self.runs, &scaled, width, height, &mut markers.merged_sides);
+                }
+            }
+        }
+        markers
     }
 }
 
@@ -234,6 +255,79 @@ fn merged_top(bounds: &PixelRect, scaled: &DetectorParams) -> Option<MarkerBox> 
     let aspect = (scaled.zeta2() * scaled.zeta3()).sqrt();
     let top_h = (w / aspect).ceil().clamp(1.0, h);
     Some(MarkerBox::new(bounds.x0 as f32 + w / 2.0, bounds.y0 as f32 + top_h / 2.0, w, top_h))
+}
+
+/// A component too wide for a marker (`Δx/Δy > ζ₃`) with the pixels of
+/// one (`scaled` in the frame's pixel units).
+fn is_too_wide(c: &Component, scaled: &DetectorParams) -> bool {
+    let b = c.bounds;
+    c.pixels as f32 >= scaled.edge_min_px().min(scaled.zeta1_px())
+        && b.width() as f32 > scaled.zeta3() * b.height() as f32
+}
+
+/// The parts of the too-wide component `c` (its `runs`, as
+/// [`ComponentFinder::runs_of`] gives them) that may be markers merged
+/// sideways with something of their color, appended to `out`
+/// ([`DetectorParams::cover_merged_sides`]).
+///
+/// A marker against a strip of its color (a ceiling, a beam, another
+/// marker's brim) stands out of the strip: its columns hold more of the
+/// component's pixels than the strip's. The columns holding at least half
+/// as many as the fullest one are cut into runs; each run's part of the
+/// component (its columns, from their highest pixel to their lowest) is
+/// judged like a component, and kept if it is a marker. A strip of even
+/// thickness is a single run as wide as the component, and gives nothing;
+/// so is a strip at least half as thick as the marker's columns (after
+/// the blur, which thickens a thin strip most), which is then dropped as
+/// before. Measured on real footage: the mean of the median column and
+/// the fullest as the cut instead split such thick strips too, but
+/// recovered fewer of the real merged hats (docs/evaluation.md).
+fn merged_sides(
+    c: &Component,
+    runs: &[(u32, u32, u32)],
+    scaled: &DetectorParams,
+    width: u32,
+    height: u32,
+    out: &mut Vec<Detection>,
+) {
+    let b = c.bounds;
+    let columns = b.width() as usize;
+    // (pixels, highest row, lowest row + 1) per column of the component.
+    let mut profile = vec![(0u32, u32::MAX, 0u32); columns];
+    for &(y, x0, x1) in runs {
+        for x in x0.max(b.x0)..x1.min(b.x1) {
+            let p = &mut profile[(x - b.x0) as usize];
+            *p = (p.0 + 1, p.1.min(y), p.2.max(y + 1));
+        }
+    }
+    let fullest = profile.iter().map(|p| p.0).max().unwrap_or(0);
+    let tall = |x: usize| profile[x].0 > 0 && 2 * profile[x].0 >= fullest;
+    let mut x = 0;
+    while x < columns {
+        if !tall(x) {
+            x += 1;
+            continue;
+        }
+        let start = x;
+        while x < columns && tall(x) {
+            x += 1;
+        }
+        if start == 0 && x == columns {
+            return; // one run across the whole component: an even strip
+        }
+        let part = &profile[start..x];
+        let bounds = PixelRect {
+            x0: b.x0 + start as u32,
+            x1: b.x0 + x as u32,
+            y0: part.iter().map(|p| p.1).min().unwrap_or(b.y0),
+            y1: part.iter().map(|p| p.2).max().unwrap_or(b.y1),
+        };
+        let pixels: u32 = part.iter().map(|p| p.0).sum();
+        let piece = Component { pixels, bounds, sum_x: 0, sum_y: 0, eta_sum_q: 0 };
+        if judge(&piece, scaled, width, height) == Verdict::Marker {
+            out.push(Detection { bbox: bounds.to_box(), pixels, confidence: c.mean_eta() });
+        }
+    }
 }
 
 /// What step 4 makes of one component.
@@ -392,6 +486,33 @@ mod tests {
         assert!(
             Detector::with_table(yellow_table(), DetectorParams::paper()).unwrap().detect(&img).merged_tops.is_empty()
         );
+    }
+
+    #[test]
+    fn markers_merged_sideways_with_a_strip_of_their_color_keep_their_parts() {
+        // Two hats hanging under a ceiling beam of their color: one
+        // component eight times as wide as tall, over ζ₃ = 5.
+        let mut img = RgbImage::from_pixel(640, 480, GRAY);
+        fill(&mut img, 100, 100, 400, 10, YELLOW);
+        fill(&mut img, 180, 110, 34, 30, YELLOW);
+        fill(&mut img, 380, 110, 34, 30, YELLOW);
+        // And a beam of even thickness on its own.
+        fill(&mut img, 100, 300, 400, 10, YELLOW);
+        let out = detector().detect(&img);
+        assert!(out.detections.is_empty(), "{:?}", out.detections);
+        assert_eq!(out.rejected.bad_aspect.len(), 2, "{:?}", out.rejected);
+        assert_eq!(out.merged_sides.len(), 2, "{:?} {:?}", out.merged_sides, out.rejected);
+        for (part, hat_x) in out.merged_sides.iter().zip([197.0, 397.0]) {
+            let b = part.bbox;
+            // Each hat's columns, from the beam's top to the hat's bottom.
+            assert!((b.x - hat_x).abs() <= 3.0 && (30.0..=50.0).contains(&b.w), "{b:?}");
+            assert!(b.top() <= 100.0 && b.bottom() >= 140.0 && b.bottom() <= 146.0, "{b:?}");
+        }
+        // Off, or the paper's detector: nothing.
+        let off = DetectorParams { cover_merged_sides: false, ..DetectorParams::default() };
+        assert!(Detector::with_table(yellow_table(), off).unwrap().detect(&img).merged_sides.is_empty());
+        let paper = Detector::with_table(yellow_table(), DetectorParams::paper()).unwrap().detect(&img);
+        assert!(paper.merged_sides.is_empty());
     }
 
     #[test]

@@ -68,6 +68,7 @@ impl From<&Track> for TrackRecord {
             TrackKind::Detection => "detection",
             TrackKind::Bridge => "bridge",
             TrackKind::MergedTop => "merged-top",
+            TrackKind::MergedSide => "merged-side",
         };
         let b = t.bbox;
         Self { id: t.id, x: b.x, y: b.y, w: b.w, h: b.h, confidence: t.confidence, kind }

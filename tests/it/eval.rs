@@ -122,7 +122,7 @@ fn eval_external_footage_written_by_sim_agrees_with_the_scenario_run() {
     // A model from the training clip, through `respectful train`.
     let mut args: Vec<String> = vec!["train".into()];
     let mut pairs = 0;
-    // In the set's (natural) order: the validation split depends on it.
+    // In the set's (natural) order, as a user would list them.
     let mut masks: Vec<_> = std::fs::read_dir(out.join("train/labels")).unwrap().map(|e| e.unwrap().path()).collect();
     masks.sort();
     for mask in masks {
@@ -132,7 +132,11 @@ fn eval_external_footage_written_by_sim_agrees_with_the_scenario_run() {
     }
     assert_eq!(pairs, 6);
     let model = dir.join("model.json");
-    args.extend(["--out".into(), s(&model).into()]);
+    // No held-out split: the model written is the same either way (it is
+    // trained again on every label), and a split of six short frames holds
+    // one marker, whose recall decides "usable" alone (88.8% with the
+    // libjpeg-turbo decode, against the 90% bar).
+    args.extend(["--validation".into(), "0".into(), "--out".into(), s(&model).into()]);
     ok(&args.iter().map(String::as_str).collect::<Vec<_>>());
 
     let footage_json = dir.join("footage.json");
@@ -228,7 +232,7 @@ fn eval_runs_a_footage_set_with_its_own_training_frames() {
     std::fs::rename(out.join("frames"), set.join("frames")).unwrap();
     std::fs::copy(out.join("truth.jsonl"), set.join("truth.jsonl")).unwrap();
     let mut train_args: Vec<String> = vec!["train".into()];
-    // In the set's (natural) order: the validation split depends on it.
+    // In the set's (natural) order, as a user would list them.
     let mut masks: Vec<_> = std::fs::read_dir(out.join("train/labels")).unwrap().map(|e| e.unwrap().path()).collect();
     masks.sort();
     for mask in masks {

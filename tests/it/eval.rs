@@ -232,7 +232,7 @@ fn eval_runs_a_footage_set_with_its_own_training_frames() {
     std::fs::rename(out.join("frames"), set.join("frames")).unwrap();
     std::fs::copy(out.join("truth.jsonl"), set.join("truth.jsonl")).unwrap();
     let mut train_args: Vec<String> = vec!["train".into()];
-    // In the set's (natural) order, as a user would list them.
+    // In the set's (natural) order: the validation split depends on it.
     let mut masks: Vec<_> = std::fs::read_dir(out.join("train/labels")).unwrap().map(|e| e.unwrap().path()).collect();
     masks.sort();
     for mask in masks {

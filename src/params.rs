@@ -610,7 +610,12 @@ mod tests {
 
     #[test]
     fn effective_zeta_says_where_each_value_comes_from() {
-        let sizes = MarkerSizes::from_measurements(&[(0.002, 1.5), (0.01, 2.0), (0.004, 1.2)]).unwrap();
+        let sizes = MarkerSizes::from_measurements(&crate::vision::sizes::MeasuredMarker::alike(&[
+            (0.002, 1.5),
+            (0.01, 2.0),
+            (0.004, 1.2),
+        ]))
+        .unwrap();
         let explicit = DetectorParams { max_aspect: Some(3.0), ..DetectorParams::default() };
         let [z1, z2, z3] = explicit.effective_zeta(Some(&sizes), 320, 240);
         assert_eq!(
@@ -632,7 +637,7 @@ mod tests {
         // the labels, scaled like ζ₁; a configured ζ₁ holds at the edge too.
         let mut found = vec![(0.002, 1.5); 60];
         found.push((3e-4, 1.0));
-        let sizes = MarkerSizes::from_measurements(&found).unwrap();
+        let sizes = MarkerSizes::from_measurements(&crate::vision::sizes::MeasuredMarker::alike(&found)).unwrap();
         let labelled = DetectorParams::default().with_marker_sizes(Some(&sizes));
         assert!((labelled.zeta1_px() - 307.2).abs() < 0.01, "{labelled:?}");
         assert!((labelled.edge_min_px() - 0.5 * 46.08).abs() < 0.01, "{labelled:?}");

@@ -27,6 +27,7 @@
 
 use crate::geometry::{Ellipse, MarkerBox};
 use serde::{Deserialize, Serialize};
+use std::f32::consts::SQRT_2;
 
 /// Where the face is relative to the marker box, in marker box units.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -52,6 +53,12 @@ pub struct FaceMapping {
     /// both placements. `None`: the box as it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub marker_aspect: Option<f32>,
+    /// Also paint the marker box itself (the ellipse of its shape through
+    /// its corners): a detected box can hold the top of its own face. See
+    /// [`FaceMapping::face_ellipses`]. Off when left out of a custom
+    /// mapping, as before it existed.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub cover_marker: bool,
 }
 
 /// The hat preset's [`FaceMapping::marker_aspect`]. Measured on real
@@ -90,12 +97,19 @@ impl MarkerPreset {
                 radius_x: 0.75,
                 radius_y: 1.6,
                 marker_aspect: Some(HAT_MARKER_ASPECT),
+                cover_marker: true,
             },
             // No real vest footage to measure a whole vest's box on yet; the
-            // stripe splits it (module docs), so its boxes vary in shape.
-            MarkerPreset::Vest => {
-                FaceMapping { offset_x: 0.0, offset_y: -1.1, radius_x: 0.4, radius_y: 0.8, marker_aspect: None }
-            }
+            // stripe splits it (module docs), so its boxes vary in shape. A
+            // vest's box is the chest, away from the face: it is not painted.
+            MarkerPreset::Vest => FaceMapping {
+                offset_x: 0.0,
+                offset_y: -1.1,
+                radius_x: 0.4,
+                radius_y: 0.8,
+                marker_aspect: None,
+                cover_marker: false,
+            },
         }
     }
 
@@ -119,19 +133,43 @@ impl MarkerPreset {
 /// "Training frames a camera has not seen").
 pub const MERGED_BELOW_FACTOR: f32 = 2.0;
 
+/// The smallest ellipse of a box's own shape that holds the whole box: the
+/// one through its four corners, semi-axes `w/√2` and `h/√2` (about 1.57
+/// times the box's area).
+///
+/// Why the hat preset paints its marker box: on real photos the detected
+/// box often holds the top of its own face, which the face ellipse, placed
+/// below the box's center and narrow at its top, leaves bare. After the
+/// blur, and with a color model that finds a hat's darker shades, the hat
+/// merges with the hair or forehead under its brim, a shaded cheek, or a
+/// neighbour's hat, and the box reaches down over the face or sideways
+/// past it; a steep camera also looks down onto the face from just below
+/// the hat. Measured on the real footage's derived sets (docs/evaluation.md,
+/// "The marker box painted too"): of the faces left partly visible with a
+/// detection on their hat, most had their bare part above the face's
+/// center or at its sides, inside the box.
+pub fn marker_cover(marker: &MarkerBox) -> Ellipse {
+    Ellipse { x: marker.x, y: marker.y, rx: marker.w / SQRT_2, ry: marker.h / SQRT_2 }
+}
+
 impl FaceMapping {
-    /// The ellipses that cover the face of one marker box: the face
-    /// ellipse ([`FaceMapping::face_ellipse`]) and, for a box more than
-    /// [`MERGED_BELOW_FACTOR`] times as tall as a whole marker of its
-    /// width, also the face ellipse of its top cut to the marker's aspect:
-    /// which of the two the box is, a marker or a marker merged with what
-    /// is below it, is not known, so both are covered.
+    /// The ellipses that cover the face of one marker box:
+    ///
+    /// * the face ellipse ([`FaceMapping::face_ellipse`]);
+    /// * for a box more than [`MERGED_BELOW_FACTOR`] times as tall as a
+    ///   whole marker of its width, also the face ellipse of its top cut to
+    ///   the marker's aspect: which of the two the box is, a marker or a
+    ///   marker merged with what is below it, is not known, so both are
+    ///   covered;
+    /// * with [`FaceMapping::cover_marker`], the box itself
+    ///   ([`marker_cover`]).
     pub fn face_ellipses(&self, marker: &MarkerBox) -> impl Iterator<Item = Ellipse> + use<> {
         let top = self.marker_aspect.filter(|&k| marker.h > MERGED_BELOW_FACTOR * k * marker.w).map(|k| {
             let h = k * marker.w;
             self.face_ellipse(&MarkerBox::new(marker.x, marker.y - marker.h / 2.0 + h / 2.0, marker.w, h))
         });
-        std::iter::once(self.face_ellipse(marker)).chain(top)
+        let own = self.cover_marker.then(|| marker_cover(marker));
+        std::iter::once(self.face_ellipse(marker)).chain(top).chain(own)
     }
 
     /// The face ellipse for one marker box.
@@ -228,7 +266,14 @@ mod tests {
 
     #[test]
     fn custom_mapping_scales_with_the_marker() {
-        let m = FaceMapping { offset_x: 0.5, offset_y: -1.0, radius_x: 0.25, radius_y: 0.5, marker_aspect: None };
+        let m = FaceMapping {
+            offset_x: 0.5,
+            offset_y: -1.0,
+            radius_x: 0.25,
+            radius_y: 0.5,
+            marker_aspect: None,
+            cover_marker: false,
+        };
         let e = m.face_ellipse(&MarkerBox::new(10.0, 20.0, 8.0, 4.0));
         assert_eq!(e, Ellipse::new(14.0, 16.0, 2.0, 2.0));
         let e2 = m.face_ellipse(&MarkerBox::new(10.0, 20.0, 16.0, 8.0));
@@ -277,6 +322,7 @@ mod tests {
         // A whole hat, and that hat merged with a jacket below it into one
         // box four hats tall.
         let whole = MarkerBox::new(100.0, 100.0, 40.0, 40.0 * k);
+        let hat = FaceMapping { cover_marker: false, ..hat };
         assert_eq!(hat.face_ellipses(&whole).collect::<Vec<_>>(), vec![hat.face_ellipse(&whole)]);
         let top = 100.0 - 20.0 * k;
         let merged = MarkerBox::new(100.0, top + 80.0 * k, 40.0, 160.0 * k);
@@ -294,5 +340,37 @@ mod tests {
         // Without a marker aspect (the vest) the box is taken as it is.
         let vest = MarkerPreset::Vest.mapping();
         assert_eq!(vest.face_ellipses(&merged).count(), 1);
+    }
+
+    #[test]
+    fn the_hat_preset_paints_its_marker_box_too() {
+        let hat = MarkerPreset::Hat.mapping();
+        let k = HAT_MARKER_ASPECT;
+        let b = MarkerBox::new(100.0, 100.0, 40.0, 40.0 * k);
+        let all: Vec<Ellipse> = hat.face_ellipses(&b).collect();
+        assert_eq!(all, vec![hat.face_ellipse(&b), marker_cover(&b)]);
+        // The cover holds the whole box: its corners are on its outline.
+        let c = marker_cover(&b);
+        for (x, y) in [(80.0, 86.0), (120.0, 86.0), (80.0, 114.0), (120.0, 114.0)] {
+            let r = ((x - c.x) / c.rx).powi(2) + ((y - c.y) / c.ry).powi(2);
+            assert!((r - 1.0).abs() < 1e-5, "({x}, {y}): {r}");
+        }
+        // A face inside the box's lower left part, its top above the box's
+        // center (the box reached down over it): the face ellipse, narrow
+        // at its top, leaves the face's top bare; with the box painted the
+        // whole face is covered.
+        let face = Ellipse::new(88.0, 104.0, 7.0, 9.0);
+        let outline = |i: i32| {
+            let a = (i as f32).to_radians();
+            (face.x + face.rx * a.cos(), face.y + face.ry * a.sin())
+        };
+        assert!((0..360).map(outline).any(|(x, y)| !hat.face_ellipse(&b).contains(x, y)));
+        assert!((0..360).map(outline).all(|(x, y)| all.iter().any(|e| e.contains(x, y))));
+        // Off for the vest and for a custom mapping that leaves it out.
+        assert_eq!(MarkerPreset::Vest.mapping().face_ellipses(&b).count(), 1);
+        let custom: FaceMapping =
+            toml::from_str("offset_x = 0.0\noffset_y = 1.3\nradius_x = 0.75\nradius_y = 1.6").unwrap();
+        assert!(!custom.cover_marker);
+        assert_eq!(custom.face_ellipses(&b).count(), 1);
     }
 }

@@ -292,7 +292,13 @@ mod tests {
             }
             assert!(last.detections.is_empty(), "{:?}", last.detections);
             let faces = last.faces.ellipses();
-            assert_eq!(faces.len(), 1, "tracking {tracking}: {faces:?}");
+            // The face under the top box, and the top box itself.
+            assert_eq!(faces.len(), 2, "tracking {tracking}: {faces:?}");
+            let hat = faces[1].bounding_box();
+            assert!(
+                hat.top() <= 100.0 && hat.bottom() >= 120.0 && hat.left() <= 200.0 && hat.right() >= 234.0,
+                "{hat:?}"
+            );
             // The hat mapping puts the face under the top box: over the
             // rows just below the hat, centred on it.
             let face = faces[0].bounding_box();

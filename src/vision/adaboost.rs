@@ -429,7 +429,8 @@ mod tests {
 
     #[test]
     fn marker_sizes_round_trip_and_older_versions_keep_their_zeta1() {
-        let sizes = MarkerSizes::from_measurements(&[(0.002, 1.5); 60]).unwrap();
+        let sizes =
+            MarkerSizes::from_measurements(&crate::vision::sizes::MeasuredMarker::alike(&[(0.002, 1.5); 60])).unwrap();
         let m = yellow_model().with_marker_sizes(Some(sizes));
         let text = m.to_json();
         assert!(text.contains("\"low_area_fraction\""), "{text}");

@@ -42,7 +42,7 @@ use super::blur::gaussian_blur;
 use super::components::Component;
 use super::detector::{Verdict, judge};
 use super::samples::{ColorCounts, Label, Sample};
-use super::sizes::MarkerSizes;
+use super::sizes::{MarkerSizes, MeasuredMarker};
 use super::table::{classify_exact_into, threshold_q};
 use super::train::{RoundReport, TrainError, TrainOptions, TrainReport, train};
 use crate::codec::{DecodeLimits, read_image_file};
@@ -658,7 +658,11 @@ fn evaluate(
             if let Some((c, _)) = found {
                 let comp = &comps[c as usize - 1];
                 let aspect = comp.bounds.width() as f32 / comp.bounds.height() as f32;
-                measured.push((comp.pixels as f64 / (w as f64 * h as f64), aspect));
+                measured.push(MeasuredMarker {
+                    area_fraction: comp.pixels as f64 / (w as f64 * h as f64),
+                    aspect,
+                    labelled_px: *n,
+                });
             }
         }
         classified.push(Classified { q, id, comps, best });

@@ -444,7 +444,8 @@ mod tests {
         // edge the smallest fragment (floored at 37.5 px).
         let mut found = vec![(0.002, 1.5); 98];
         found.extend([(2e-5, 1.0), (5e-5, 1.0)]);
-        let sizes = crate::vision::MarkerSizes::from_measurements(&found).unwrap();
+        let sizes = crate::vision::MarkerSizes::from_measurements(&crate::vision::sizes::MeasuredMarker::alike(&found))
+            .unwrap();
         let params = DetectorParams::default().with_marker_sizes(Some(&sizes));
         assert!((params.zeta1_px() - 307.2).abs() < 0.01 && params.edge_min_px() == 37.5 * 0.5, "{params:?}");
         let mut det = Detector::with_table(yellow_table(), params).unwrap();

@@ -144,6 +144,19 @@ fn ellipses(line: &Value) -> Vec<respectful::geometry::Ellipse> {
     serde_json::from_value(line["ellipses"].clone()).unwrap()
 }
 
+/// The hat preset's ellipses for the boxes of a JSON line's `tracks` or
+/// `markers`, in order.
+fn hat_covers(boxes: &Value) -> Vec<respectful::geometry::Ellipse> {
+    let hat = respectful::masking::MarkerPreset::Hat.mapping();
+    let f = |b: &Value, k: &str| b[k].as_f64().unwrap() as f32;
+    let boxes = boxes.as_array().unwrap().iter();
+    boxes
+        .flat_map(|b| {
+            hat.face_ellipses(&respectful::geometry::MarkerBox::new(f(b, "x"), f(b, "y"), f(b, "w"), f(b, "h")))
+        })
+        .collect()
+}
+
 /// The face's pixels: those whose centers lie in the ellipse inscribed in
 /// its box (docs/truth-format.md).
 fn face_pixels(face: &FaceTruth, width: u32, height: u32) -> Vec<(u32, u32)> {
@@ -222,8 +235,9 @@ fn a_directory_and_both_mjpeg_forms_give_the_same_masked_sequence() {
             assert!(["filter", "held", "detection", "bridge"].contains(&kind), "{t}");
             assert_eq!(t["id"] == 0, kind == "detection" || kind == "bridge", "{t}");
         }
-        // One ellipse per track.
-        assert_eq!(line["ellipses"].as_array().map(Vec::len), line["tracks"].as_array().map(Vec::len));
+        // The hat preset's cover of each track: its face ellipse and its box
+        // (and the top's face for a box taller than two hats).
+        assert_eq!(ellipses(line).len(), hat_covers(&line["tracks"]).len(), "{line}");
     }
 
     // Faces per truth.jsonl: fully covered in most frames (the misses are a
@@ -259,7 +273,7 @@ fn seeds_change_tracks_but_not_markers_and_static_has_no_tracks() {
         assert_eq!(a["markers"], b["markers"]);
         assert_eq!(a["markers"], st["markers"]);
         assert_eq!(st["tracks"], Value::Array(vec![]), "{st}");
-        assert_eq!(st["ellipses"].as_array().map(Vec::len), st["markers"].as_array().map(Vec::len));
+        assert_eq!(ellipses(st).len(), hat_covers(&st["markers"]).len(), "{st}");
     }
 }
 
@@ -463,12 +477,12 @@ fn config_gives_the_cameras_face_mapping_color_seed_and_parameters() {
 
     // Flags given explicitly win over the camera's.
     let lines = run(&["--marker", "hat", "--seed", "3"]);
-    let hat = respectful::masking::MarkerPreset::Hat.mapping();
     for line in &lines {
-        for (e, t) in ellipses(line).iter().zip(line["tracks"].as_array().unwrap()) {
-            let f = |k: &str| t[k].as_f64().unwrap() as f32;
-            let want = hat.face_ellipse(&respectful::geometry::MarkerBox::new(f("x"), f("y"), f("w"), f("h")));
-            assert!((e.y - want.y).abs() < 1e-2 && (e.ry - want.ry).abs() < 1e-2, "{e:?} from {t}");
+        let got = ellipses(line);
+        let want = hat_covers(&line["tracks"]);
+        assert_eq!(got.len(), want.len(), "{line}");
+        for (e, want) in got.iter().zip(&want) {
+            assert!((e.y - want.y).abs() < 1e-2 && (e.ry - want.ry).abs() < 1e-2, "{e:?}, want {want:?}: {line}");
         }
     }
 

@@ -104,13 +104,16 @@ fn the_hat_wearers_face_is_covered_and_nothing_else_changes() {
     let mapping = MarkerPreset::Hat.mapping();
     // The locator detects at the working size (640x480: half) and maps its
     // box back rounded outwards: its ellipse is the full-size one to within
-    // a working pixel, never smaller; the face pixels below must all be covered.
-    assert_eq!(ellipses.len(), 1);
-    let (got, full) = (ellipses[0], mapping.face_ellipse(&out.detections[0].bbox));
-    assert!(
-        (got.x - full.x).abs() <= 2.0 && (got.y - full.y).abs() <= 2.0 && got.rx >= full.rx && got.ry >= full.ry,
-        "{got:?} against the full-size {full:?}"
-    );
+    // a working pixel, never smaller; the face pixels below must all be
+    // covered. The hat preset paints the box too.
+    assert_eq!(ellipses.len(), 2);
+    let full = mapping.face_ellipses(&out.detections[0].bbox);
+    for (&got, full) in ellipses.iter().zip(full) {
+        assert!(
+            (got.x - full.x).abs() <= 2.0 && (got.y - full.y).abs() <= 2.0 && got.rx >= full.rx && got.ry >= full.ry,
+            "{got:?} against the full-size {full:?}"
+        );
+    }
     let covered = ellipse_coverage(scene::WIDTH, scene::HEIGHT, ellipses);
 
     let face = scene.face_pixels();

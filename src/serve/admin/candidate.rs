@@ -440,7 +440,8 @@ mod tests {
         assert!(candidate.report.figures.training.marker_recall > 0.9, "{:?}", candidate.report.figures);
         let (overlay, eta) = run_on(&setup, &candidate, &image).unwrap();
         assert_eq!(overlay.markers.len(), 2, "both blobs are markers to the model: {overlay:?}");
-        assert_eq!(overlay.ellipses.len(), 2);
+        // A face ellipse per marker, and each marker's own box (the hat preset).
+        assert_eq!(overlay.ellipses.len(), 4);
         assert!(heat_map_png(&eta, candidate.table.threshold_q()).unwrap().starts_with(b"\x89PNG"));
 
         let (fixed, added) = add_mistakes(&setup, &candidate, &image, &labels).unwrap();

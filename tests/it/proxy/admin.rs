@@ -410,7 +410,8 @@ async fn the_labelling_loop_through_the_api_never_leaks_a_raw_pixel_to_viewers()
     let (status, overlay) =
         admin.json(reqwest::Method::GET, &format!("{API}/frames/{}/overlay.json", frames[0]), "").await;
     assert_eq!(status, 200, "{overlay}");
-    assert_eq!(overlay["ellipses"].as_array().unwrap().len(), 2, "a face ellipse per hat: {overlay}");
+    let covers = overlay["ellipses"].as_array().unwrap().len();
+    assert_eq!(covers, 4, "a face ellipse per hat, and each hat's box: {overlay}");
     assert_eq!(overlay["markers"].as_array().unwrap().len(), 2, "{overlay}");
     assert!(overlay["eta_png"].as_str().unwrap().starts_with("data:image/png;base64,"));
 

@@ -373,7 +373,7 @@ async fn a_model_made_in_the_browser_masks_the_running_camera() {
     let good = train_with(&c, "train").await;
     assert_ne!(good, poor, "the figures change with the labels");
     let ellipses = c.execute("return document.getElementById('view').dataset.ellipses", vec![]).await.unwrap();
-    assert_eq!(ellipses, "2", "the page shows the two face ellipses the proxy would paint");
+    assert_eq!(ellipses, "4", "the page shows the ellipses the proxy would paint: each hat's face and box");
 
     // Add the model's mistakes (every hat is labelled) and retrain.
     let retrained = train_with(&c, "mistakes").await;

@@ -243,7 +243,8 @@ fn run_labels(args: &TrainArgs) -> anyhow::Result<()> {
             figures.problems.join("; ")
         );
     }
-    println!("model usable: {}", figures.judged().describe());
+    let (judged, split) = figures.judged();
+    println!("model usable, on {split}: {}", judged.describe());
     Ok(())
 }
 

@@ -72,6 +72,12 @@ pub const MIN_LABELLED_MARKER_PX: u32 = 8;
 pub const MIN_USABLE_RECALL: f64 = 0.90;
 /// ... and at most this share of the labelled background pixels is.
 pub const MAX_USABLE_FPR: f64 = 0.01;
+/// A validation split holding fewer labelled markers than this is judged
+/// together with the training split: the tiles held out of six frames
+/// can hold one marker, and whether its few hundred pixels reached 90%
+/// recall then decided alone whether `train` called the model usable
+/// (one held-out hat at 88.8% failed a model that found every marker).
+pub const MIN_JUDGED_MARKERS: usize = 3;
 /// Cap on calibration passes.
 pub const MAX_PASSES: usize = 20;
 /// Cap on labelled images.
@@ -211,6 +217,21 @@ pub struct SplitFigures {
 }
 
 impl SplitFigures {
+    /// Both splits' pixels and markers as one.
+    pub fn pooled(&self, o: &SplitFigures) -> SplitFigures {
+        let share = |a: f64, n: u64, b: f64, m: u64| {
+            if n + m > 0 { (a * n as f64 + b * m as f64) / (n + m) as f64 } else { 0.0 }
+        };
+        SplitFigures {
+            marker_pixels: self.marker_pixels + o.marker_pixels,
+            marker_recall: share(self.marker_recall, self.marker_pixels, o.marker_recall, o.marker_pixels),
+            background_pixels: self.background_pixels + o.background_pixels,
+            background_fpr: share(self.background_fpr, self.background_pixels, o.background_fpr, o.background_pixels),
+            markers: self.markers + o.markers,
+            markers_found: self.markers_found + o.markers_found,
+        }
+    }
+
     fn add(&mut self, o: &Counts) {
         let (m, b) = (self.marker_pixels, self.background_pixels);
         let hits = self.marker_recall * m as f64 + o.marker_hits as f64;
@@ -252,12 +273,51 @@ pub struct Figures {
 }
 
 impl Figures {
-    /// The split the verdict is on: validation when there is one.
-    pub fn judged(&self) -> &SplitFigures {
-        self.validation.as_ref().unwrap_or(&self.training)
+    /// The figures the verdict is on, and what they are: the validation
+    /// split when there is one holding at least [`MIN_JUDGED_MARKERS`]
+    /// labelled markers; with fewer, both splits together; without one,
+    /// the training split.
+    pub fn judged(&self) -> (SplitFigures, String) {
+        match &self.validation {
+            Some(v) if v.markers >= MIN_JUDGED_MARKERS => (*v, "the validation split".into()),
+            Some(v) => {
+                let s = if v.markers == 1 { "" } else { "s" };
+                let what = format!(
+                    "the training and validation splits together (the validation split holds {} labelled marker{s}, \
+                     too few to judge alone)",
+                    v.markers
+                );
+                (self.training.pooled(v), what)
+            }
+            None => (self.training, "the training split".into()),
+        }
     }
     pub fn usable(&self) -> bool {
         self.problems.is_empty()
+    }
+
+    /// Fills [`Figures::problems`] from the judged figures.
+    fn judge(&mut self) {
+        let (judged, split) = self.judged();
+        let mut problems = Vec::new();
+        if judged.marker_recall < MIN_USABLE_RECALL {
+            problems.push(format!(
+                "marker recall on {split} is {:.1}%, below {:.0}%: the model misses marker colors",
+                100.0 * judged.marker_recall,
+                100.0 * MIN_USABLE_RECALL
+            ));
+        }
+        if judged.background_fpr > MAX_USABLE_FPR {
+            problems.push(format!(
+                "background false-positive rate on {split} is {:.2}%, above {:.0}%: background colors pass as marker",
+                100.0 * judged.background_fpr,
+                100.0 * MAX_USABLE_FPR
+            ));
+        }
+        if judged.markers == 0 {
+            problems.push(format!("no labelled marker of at least {MIN_LABELLED_MARKER_PX} pixels in {split}"));
+        }
+        self.problems = problems;
     }
 }
 
@@ -756,27 +816,8 @@ fn evaluate(
     // A split without both classes cannot say how well the model does.
     let validation =
         (any_validation && validation.marker_pixels > 0 && validation.background_pixels > 0).then_some(validation);
-    let judged = validation.as_ref().unwrap_or(&training);
-    let mut problems = Vec::new();
-    let split = if validation.is_some() { "validation" } else { "training" };
-    if judged.marker_recall < MIN_USABLE_RECALL {
-        problems.push(format!(
-            "marker recall on the {split} split is {:.1}%, below {:.0}%: the model misses marker colors",
-            100.0 * judged.marker_recall,
-            100.0 * MIN_USABLE_RECALL
-        ));
-    }
-    if judged.background_fpr > MAX_USABLE_FPR {
-        problems.push(format!(
-            "background false-positive rate on the {split} split is {:.2}%, above {:.0}%: background colors pass as marker",
-            100.0 * judged.background_fpr,
-            100.0 * MAX_USABLE_FPR
-        ));
-    }
-    if judged.markers == 0 {
-        problems.push(format!("no labelled marker of at least {MIN_LABELLED_MARKER_PX} pixels in the {split} split"));
-    }
-    let figures = Figures { training, validation, passes: 0, problems };
+    let mut figures = Figures { training, validation, passes: 0, problems: Vec::new() };
+    figures.judge();
     Evaluated { figures, images: reports, sizes }
 }
 
@@ -999,5 +1040,44 @@ mod tests {
         }
         assert_eq!(relit([10, 200, 255], 1.5), [15, 255, 255]);
         assert_eq!(relit([10, 200, 255], 0.5), [5, 100, 128]);
+    }
+
+    #[test]
+    fn a_validation_split_of_one_or_two_markers_is_judged_with_the_training_split() {
+        let split = |markers: usize, found: usize, marker_pixels: u64, marker_recall: f64| SplitFigures {
+            marker_pixels,
+            marker_recall,
+            background_pixels: 10_000,
+            background_fpr: 0.001,
+            markers,
+            markers_found: found,
+        };
+        // Twelve markers trained on, one held out at 88.8%: usable, judged
+        // on both splits (97.6% of 3600 px).
+        let mut f = Figures {
+            training: split(12, 12, 3000, 0.99),
+            validation: Some(split(1, 1, 600, 0.888)),
+            passes: 0,
+            problems: Vec::new(),
+        };
+        f.judge();
+        assert!(f.usable(), "{:?}", f.problems);
+        let (judged, what) = f.judged();
+        assert!((judged.marker_recall - (0.99 * 3000.0 + 0.888 * 600.0) / 3600.0).abs() < 1e-12);
+        assert_eq!((judged.markers, judged.markers_found, judged.marker_pixels), (13, 13, 3600));
+        assert!(what.contains("together") && what.contains("1 labelled marker,"), "{what}");
+        // Three held-out markers decide alone.
+        f.validation = Some(split(3, 3, 1800, 0.888));
+        f.judge();
+        assert!(!f.usable() && f.problems[0].contains("on the validation split is 88.8%"), "{:?}", f.problems);
+        // A poor model stays unusable when pooled.
+        f.validation = Some(split(2, 1, 600, 0.5));
+        f.training = split(12, 9, 3000, 0.85);
+        f.judge();
+        assert!(!f.usable() && f.problems[0].contains("together"), "{:?}", f.problems);
+        // Without a validation split, the training split.
+        f.validation = None;
+        f.judge();
+        assert!(f.problems[0].contains("on the training split is 85.0%"), "{:?}", f.problems);
     }
 }

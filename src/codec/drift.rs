@@ -47,7 +47,31 @@
 //! Only baseline frames with one interleaved scan and no restart markers
 //! are checked: with restart intervals a drift ends at the interval's end,
 //! and progressive or non-interleaved scans order their blocks otherwise.
-//! Offsets in Cb or Cr (a color cast) are not looked for.
+//!
+//! # Chroma
+//!
+//! A damaged Cb or Cr DC difference is the same staircase in a chroma
+//! plane: a color cast over everything after it. That moves a hat's color
+//! out of the classifier's range just as a luma offset does, and the face
+//! under it keeps its shape. Of 425 single-bit flips of 40 frames of
+//! `hardhat-workers-3x2-yellow` that the validator and the luma test let
+//! through, one left two wearers' faces bare: a cast of about -55 levels
+//! of Cr from the second MCU row on, which the luma test does not look at.
+//! So the test runs on each of Y, Cb and Cr ([`Plane`]), with the same
+//! limits. Chroma is read at the MCU grid of its own plane: from an RGB
+//! picture it is converted back per pixel (the decoder's upsampling
+//! smooths a step across a boundary over a pixel or two, which the
+//! step's correction for the picture's own gradient partly absorbs, so a
+//! cast shows a little smaller than it is); from YCbCr 4:2:0 planes it is
+//! read as is, at 8x8 per MCU.
+//!
+//! The planes are what finds the case above: `respectful mask` with the
+//! libjpeg-turbo build (YCbCr planes) refuses it as -118 levels of Cr from
+//! MCU row 2, column 7. From an RGB decode (the default build) a cast that
+//! strong pushes most pixels' red to 0, the Cr read back from the clipped
+//! RGB varies from MCU to MCU by more than [`tolerance`], and it is not
+//! found; milder casts that do not clip are (tests). Neither build refused
+//! any frame of the two real footage sets (457 photos) for a cast.
 
 use super::JpegSummary;
 #[cfg(feature = "turbojpeg")]
@@ -61,7 +85,7 @@ pub const MIN_AGREEING: f32 = 0.8;
 /// The most of the MCUs beside a staircase's two steps that may show the
 /// offset too (a drift leaves them without one; a straight edge does not).
 pub const MAX_ELSEWHERE: f32 = 0.5;
-/// The least offset reported, in levels of luma.
+/// The least offset reported, in levels of the plane (0-255).
 pub const MIN_DRIFT_LEVELS: f32 = 10.0;
 
 /// The least step that can show an offset of [`MIN_DRIFT_LEVELS`] or more:
@@ -75,13 +99,40 @@ pub fn tolerance(levels: f32) -> f32 {
     (0.2 * levels.abs()).max(3.0)
 }
 
+/// A plane of the picture a drift can be in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Plane {
+    Luma,
+    Cb,
+    Cr,
+}
+
+impl Plane {
+    pub const ALL: [Plane; 3] = [Plane::Luma, Plane::Cb, Plane::Cr];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Plane::Luma => "luma",
+            Plane::Cb => "blue-difference chroma (Cb)",
+            Plane::Cr => "red-difference chroma (Cr)",
+        }
+    }
+}
+
+impl std::fmt::Display for Plane {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 /// A drift found in a decoded picture.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error(
     "damaged JPEG: from MCU row {mcu_row}, column {mcu_col} to the end, the picture is {levels:+} levels \
-     of luma off along the MCU grid (a damaged DC difference that decodes as valid data)"
+     of {plane} off along the MCU grid (a damaged DC difference that decodes as valid data)"
 )]
-pub struct LumaDrift {
+pub struct DcDrift {
+    pub plane: Plane,
     pub mcu_row: u32,
     pub mcu_col: u32,
     pub levels: i16,
@@ -94,9 +145,11 @@ pub fn mcu_size(summary: &JpegSummary) -> Option<(u32, u32)> {
     applies.then(|| (8 * u32::from(summary.max_sampling.0), 8 * u32::from(summary.max_sampling.1)))
 }
 
-/// Looks for a drift in a `width` x `height` picture with `mcu` sized MCUs;
-/// `luma_row(y, out)` writes row `y`'s luma into `out` (`width` values).
-pub fn find(width: u32, height: u32, mcu: (u32, u32), mut luma_row: impl FnMut(u32, &mut [f32])) -> Option<LumaDrift> {
+/// Looks for a drift in one plane of a `width` x `height` picture with
+/// `mcu` sized MCUs (in that plane's pixels); `luma_row(y, out)` writes row
+/// `y` of the plane into `out` (`width` values). The drift found is
+/// reported as [`Plane::Luma`]; callers name the plane they read.
+pub fn find(width: u32, height: u32, mcu: (u32, u32), mut luma_row: impl FnMut(u32, &mut [f32])) -> Option<DcDrift> {
     let (unit_w, unit_h) = (mcu.0 as usize, mcu.1 as usize);
     if unit_w == 0 || unit_h < 2 {
         return None;
@@ -132,7 +185,7 @@ fn find_in(
     (cols, rows): (usize, usize),
     (unit_w, unit_h): (usize, usize),
     luma_row: &mut impl FnMut(u32, &mut [f32]),
-) -> Option<LumaDrift> {
+) -> Option<DcDrift> {
     let Scratch { steps, lines, unit, candidates: scratch } = s;
     steps.clear();
     steps.resize(rows * cols, 0.0);
@@ -162,7 +215,7 @@ fn find_in(
             steps[r * cols + c] = if 2 * large < unit.len() { 0.0 } else { median(unit) };
         }
     }
-    let mut best: Option<(usize, LumaDrift)> = None;
+    let mut best: Option<(usize, DcDrift)> = None;
     for r in 1..rows - 1 {
         let (top, next) = (&steps[r * cols..(r + 1) * cols], &steps[(r + 1) * cols..(r + 2) * cols]);
         let suggested = [candidates(top, scratch), candidates(next, scratch)];
@@ -188,7 +241,10 @@ fn find_in(
                         let evidence = left + right;
                         if best.is_none_or(|(e, _)| evidence > e) {
                             let levels = levels.round().clamp(f32::from(i16::MIN), f32::from(i16::MAX)) as i16;
-                            best = Some((evidence, LumaDrift { mcu_row: r as u32, mcu_col: c as u32, levels }));
+                            best = Some((
+                                evidence,
+                                DcDrift { plane: Plane::Luma, mcu_row: r as u32, mcu_col: c as u32, levels },
+                            ));
                         }
                     }
                 }
@@ -213,31 +269,51 @@ fn candidates(steps: &[f32], scratch: &mut Vec<f32>) -> [Option<f32>; 2] {
     [pick(&|s| s >= MIN_DRIFT_LEVELS), pick(&|s| s <= -MIN_DRIFT_LEVELS)]
 }
 
-/// The test on a decoded RGB picture with `summary`'s headers.
-pub fn check_rgb(image: &RgbImage, summary: &JpegSummary) -> Result<(), LumaDrift> {
+/// The test on a decoded RGB picture with `summary`'s headers, in each of
+/// Y, Cb and Cr.
+pub fn check_rgb(image: &RgbImage, summary: &JpegSummary) -> Result<(), DcDrift> {
     let Some(mcu) = mcu_size(summary) else { return Ok(()) };
     let (w, h) = image.dimensions();
     let row_bytes = w as usize * 3;
-    find(w, h, mcu, |y, out| luma_of_rgb(&image.as_raw()[y as usize * row_bytes..][..row_bytes], out))
-        .map_or(Ok(()), Err)
+    let row = |y: u32| &image.as_raw()[y as usize * row_bytes..][..row_bytes];
+    for plane in Plane::ALL {
+        if let Some(d) = find(w, h, mcu, |y, out| plane_of_rgb(plane, row(y), out)) {
+            return Err(DcDrift { plane, ..d });
+        }
+    }
+    Ok(())
 }
 
-/// The test on decoded pixels (RGB, or YCbCr planes whose luma is read as is).
+/// The test on decoded pixels (RGB, or YCbCr 4:2:0 planes read as they are).
 #[cfg(feature = "turbojpeg")]
-pub fn check_pixels(pixels: &Pixels, summary: &JpegSummary) -> Result<(), LumaDrift> {
+pub fn check_pixels(pixels: &Pixels, summary: &JpegSummary) -> Result<(), DcDrift> {
     let planes = match pixels {
         Pixels::Rgb(image) => return check_rgb(image, summary),
         Pixels::Yuv420(planes) => planes,
     };
     let Some(mcu) = mcu_size(summary) else { return Ok(()) };
     let (w, h) = planes.dimensions();
-    let (luma, stride) = (planes.planes().0, planes.luma_stride());
-    find(w, h, mcu, |y, out| {
-        for (o, &v) in out.iter_mut().zip(&luma[y as usize * stride..][..w as usize]) {
-            *o = f32::from(v);
+    let (luma, cb, cr) = planes.planes();
+    fn read(plane: &[u8], stride: usize, width: u32) -> impl FnMut(u32, &mut [f32]) + '_ {
+        move |y: u32, out: &mut [f32]| {
+            for (o, &v) in out.iter_mut().zip(&plane[y as usize * stride..][..width as usize]) {
+                *o = f32::from(v);
+            }
         }
-    })
-    .map_or(Ok(()), Err)
+    }
+    if let Some(d) = find(w, h, mcu, read(luma, planes.luma_stride(), w)) {
+        return Err(d);
+    }
+    // 4:2:0: an MCU of 16x16 pixels is 8x8 of each chroma plane.
+    if mcu == (16, 16) {
+        let (cw, ch) = super::Yuv420::chroma_size(w, h);
+        for (plane, data) in [(Plane::Cb, cb), (Plane::Cr, cr)] {
+            if let Some(d) = find(cw, ch, (8, 8), read(data, planes.chroma_stride(), cw)) {
+                return Err(DcDrift { plane, ..d });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The median of `v` (the upper one of an even count); NaN-free input.
@@ -249,10 +325,16 @@ fn median(v: &mut [f32]) -> f32 {
     *v.select_nth_unstable_by(mid, f32::total_cmp).1
 }
 
-/// Luma of an RGB row, as JPEG's YCbCr (T.871) defines it.
-pub fn luma_of_rgb(rgb: &[u8], out: &mut [f32]) {
-    for (y, p) in out.iter_mut().zip(rgb.chunks_exact(3)) {
-        *y = 0.299 * f32::from(p[0]) + 0.587 * f32::from(p[1]) + 0.114 * f32::from(p[2]);
+/// One plane of an RGB row, as JPEG's color transform defines it (T.871):
+/// Y, and Cb and Cr centred on 128.
+pub fn plane_of_rgb(plane: Plane, rgb: &[u8], out: &mut [f32]) {
+    let (kr, kg, kb, offset) = match plane {
+        Plane::Luma => (0.299, 0.587, 0.114, 0.0),
+        Plane::Cb => (-0.168_736, -0.331_264, 0.5, 128.0),
+        Plane::Cr => (0.5, -0.418_688, -0.081_312, 128.0),
+    };
+    for (o, p) in out.iter_mut().zip(rgb.chunks_exact(3)) {
+        *o = offset + kr * f32::from(p[0]) + kg * f32::from(p[1]) + kb * f32::from(p[2]);
     }
 }
 
@@ -265,7 +347,7 @@ mod tests {
         (0..w * h).map(|i| f(i % w, i / w)).collect()
     }
 
-    fn run(w: u32, h: u32, mcu: (u32, u32), p: &[f32]) -> Option<LumaDrift> {
+    fn run(w: u32, h: u32, mcu: (u32, u32), p: &[f32]) -> Option<DcDrift> {
         find(w, h, mcu, |y, out| out.copy_from_slice(&p[(y * w) as usize..((y + 1) * w) as usize]))
     }
 
@@ -354,5 +436,81 @@ mod tests {
         assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 1), 50.0)), None);
         assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 39), 50.0)), None);
         assert_eq!(run(64, 32, mcu, &picture(64, 32, scene)), None);
+    }
+
+    /// Headers of a baseline 4:2:0 frame of `w` x `h` (one scan, no restarts).
+    fn baseline_420(w: u32, h: u32) -> JpegSummary {
+        JpegSummary {
+            width_px: w,
+            height_px: h,
+            components: 3,
+            progressive: false,
+            scans: 1,
+            end_bytes: 0,
+            trailing_bytes: 0,
+            max_sampling: (2, 2),
+            restarts_mid_row: false,
+            restarts: false,
+        }
+    }
+
+    /// An RGB picture of `scene` in luma, with chroma `cb(x, y)`, `cr(x, y)`.
+    fn rgb_from(w: u32, h: u32, cb: impl Fn(u32, u32) -> f32, cr: impl Fn(u32, u32) -> f32) -> RgbImage {
+        RgbImage::from_fn(w, h, |x, y| {
+            let rgb = crate::codec::ycbcr_to_rgb(
+                (scene(x, y) + 40.0) as u8,
+                cb(x, y).clamp(0.0, 255.0) as u8,
+                cr(x, y).clamp(0.0, 255.0) as u8,
+            );
+            image::Rgb(rgb)
+        })
+    }
+
+    #[test]
+    fn a_color_cast_from_a_damaged_chroma_dc_is_found_in_its_plane() {
+        let (w, h) = (640, 480);
+        let summary = baseline_420(w, h);
+        let cb = |x: u32, y: u32| 120.0 + 6.0 * ((x as f32) / 53.0).sin() + 0.02 * y as f32;
+        let cr = |x: u32, y: u32| 135.0 + 5.0 * ((y as f32) / 41.0).cos() - 0.01 * x as f32;
+        let clean = rgb_from(w, h, cb, cr);
+        assert_eq!(check_rgb(&clean, &summary), Ok(()));
+        // Everything from MCU (6, 12) on, in coding order, 30 levels less Cr
+        // (green-cyan), then 25 more Cb (blue): a cast, luma untouched.
+        let from = |x: u32, y: u32| (y / 16) * (w / 16) + x / 16 >= 6 * (w / 16) + 12;
+        let cast = rgb_from(w, h, cb, |x, y| cr(x, y) - if from(x, y) { 30.0 } else { 0.0 });
+        let d = check_rgb(&cast, &summary).expect_err("a Cr cast");
+        assert_eq!((d.plane, d.mcu_row, d.mcu_col), (Plane::Cr, 6, 12), "{d:?}");
+        assert!((f32::from(d.levels) + 30.0).abs() <= 6.0, "{d:?}");
+        assert!(d.to_string().contains("levels of red-difference chroma (Cr)"), "{d}");
+        let blue = rgb_from(w, h, |x, y| cb(x, y) + if from(x, y) { 25.0 } else { 0.0 }, cr);
+        let d = check_rgb(&blue, &summary).expect_err("a Cb cast");
+        assert_eq!((d.plane, d.mcu_row, d.mcu_col), (Plane::Cb, 6, 12), "{d:?}");
+        // A colored object of its own (a hat's color over a box of the
+        // grid, to the right edge) is no cast.
+        let boxed = rgb_from(w, h, cb, |x, y| cr(x, y) + if x >= 320 && (160..256).contains(&y) { 60.0 } else { 0.0 });
+        assert_eq!(check_rgb(&boxed, &summary), Ok(()));
+    }
+
+    #[cfg(feature = "turbojpeg")]
+    #[test]
+    fn a_color_cast_is_found_in_the_chroma_planes_as_they_are() {
+        let (w, h) = (640, 480);
+        let summary = baseline_420(w, h);
+        let cr = |x: u32, y: u32| 135.0 + 5.0 * ((y as f32) / 41.0).cos() - 0.01 * x as f32;
+        let from = |x: u32, y: u32| (y / 16) * (w / 16) + x / 16 >= 9 * (w / 16) + 20;
+        // A strong cast, which clips the RGB picture but not the planes.
+        let cast = rgb_from(w, h, |_, _| 128.0, |x, y| cr(x, y) - if from(x, y) { 90.0 } else { 0.0 });
+        let mut planes = crate::codec::Yuv420::from_rgb(&cast).expect("planes");
+        let stride = planes.chroma_stride();
+        let (_, _, crp) = planes.planes_mut();
+        for y in 0..h / 2 {
+            for x in 0..w / 2 {
+                let want = cr(2 * x, 2 * y) - if from(2 * x, 2 * y) { 90.0 } else { 0.0 };
+                crp[y as usize * stride + x as usize] = want.clamp(0.0, 255.0) as u8;
+            }
+        }
+        let d = check_pixels(&Pixels::Yuv420(planes), &summary).expect_err("a Cr cast");
+        assert_eq!((d.plane, d.mcu_row, d.mcu_col), (Plane::Cr, 9, 20), "{d:?}");
+        assert!((f32::from(d.levels) + 90.0).abs() <= 6.0, "{d:?}");
     }
 }

@@ -27,7 +27,7 @@ mod validate;
 mod yuv;
 mod zune;
 
-pub use drift::LumaDrift;
+pub use drift::{DcDrift, Plane};
 pub use image_file::{ImageFileError, decode_image, decode_image_bytes, encode_png, read_image_file, write_image_file};
 pub use mjpeg::{STANDARD_DHT_SEGMENTS, split_huffman_tables, with_standard_huffman_tables};
 #[cfg(feature = "turbojpeg")]
@@ -117,7 +117,7 @@ pub enum CodecError {
     /// Found in the decoded picture (see `drift`): valid data that is not
     /// what the camera sent.
     #[error(transparent)]
-    Drift(#[from] LumaDrift),
+    Drift(#[from] DcDrift),
     #[error("corrupt PNG: {0}")]
     CorruptPng(String),
     #[error("unsupported image: {0}")]

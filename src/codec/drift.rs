@@ -55,23 +55,28 @@
 //! out of the classifier's range just as a luma offset does, and the face
 //! under it keeps its shape. Of 425 single-bit flips of 40 frames of
 //! `hardhat-workers-3x2-yellow` that the validator and the luma test let
-//! through, one left two wearers' faces bare: a cast of about -55 levels
-//! of Cr from the second MCU row on, which the luma test does not look at.
+//! through, one left two wearers' faces bare: a cast of -118 levels of Cr
+//! from MCU row 2, column 7 on, which the luma test does not look at.
 //! So the test runs on each of Y, Cb and Cr ([`Plane`]), with the same
-//! limits. Chroma is read at the MCU grid of its own plane: from an RGB
-//! picture it is converted back per pixel (the decoder's upsampling
-//! smooths a step across a boundary over a pixel or two, which the
-//! step's correction for the picture's own gradient partly absorbs, so a
-//! cast shows a little smaller than it is); from YCbCr 4:2:0 planes it is
-//! read as is, at 8x8 per MCU.
+//! limits.
 //!
-//! The planes are what finds the case above: `respectful mask` with the
-//! libjpeg-turbo build (YCbCr planes) refuses it as -118 levels of Cr from
-//! MCU row 2, column 7. From an RGB decode (the default build) a cast that
-//! strong pushes most pixels' red to 0, the Cr read back from the clipped
-//! RGB varies from MCU to MCU by more than [`tolerance`], and it is not
-//! found; milder casts that do not clip are (tests). Neither build refused
-//! any frame of the two real footage sets (457 photos) for a cast.
+//! Chroma is read at the MCU grid of its own plane. From YCbCr 4:2:0
+//! planes (libjpeg-turbo) it is read as it is, at 8x8 per MCU. From a
+//! picture decoded to every pixel, the decoder's upsampling has blended
+//! each pixel row 3:1 with the nearer chroma row, which spreads a step
+//! over the rows beside the MCU edge: read row by row, the test (which
+//! subtracts the steps just inside, the picture's own gradient) saw a
+//! quarter of a cast, so only casts of 40 levels or more. The two pixel
+//! rows of each chroma row are averaged instead, which shows five eighths
+//! of a cast.
+//!
+//! The pure-Rust backend decodes color frames to YCbCr and converts them to
+//! RGB after the test ([`check_ycbcr`]), because from RGB ([`check_rgb`]) a
+//! strong cast is partly lost: the case above pushes most pixels' red to
+//! 0, the Cr read back from the clipped RGB varies from MCU to MCU
+//! by more than [`tolerance`], and it was not found. Neither build refuses
+//! any frame of the two real footage sets (457 photos) for a cast, and the
+//! suite's frames decode in both.
 
 use super::JpegSummary;
 #[cfg(feature = "turbojpeg")]
@@ -272,12 +277,67 @@ fn candidates(steps: &[f32], scratch: &mut Vec<f32>) -> [Option<f32>; 2] {
 /// The test on a decoded RGB picture with `summary`'s headers, in each of
 /// Y, Cb and Cr.
 pub fn check_rgb(image: &RgbImage, summary: &JpegSummary) -> Result<(), DcDrift> {
-    let Some(mcu) = mcu_size(summary) else { return Ok(()) };
     let (w, h) = image.dimensions();
-    let row_bytes = w as usize * 3;
-    let row = |y: u32| &image.as_raw()[y as usize * row_bytes..][..row_bytes];
-    for plane in Plane::ALL {
-        if let Some(d) = find(w, h, mcu, |y, out| plane_of_rgb(plane, row(y), out)) {
+    check_interleaved(image.as_raw(), w, h, summary, plane_of_rgb)
+}
+
+/// The test on a decoded picture in interleaved YCbCr, 3 bytes a pixel
+/// with the chroma upsampled to every pixel (zune-jpeg's output before its
+/// color conversion), with `summary`'s headers; `ycbcr` holds `width` x
+/// `height` pixels (callers check). Unlike [`check_rgb`] it sees a cast
+/// strong enough to clip the RGB picture.
+pub fn check_ycbcr(ycbcr: &[u8], width: u32, height: u32, summary: &JpegSummary) -> Result<(), DcDrift> {
+    check_interleaved(ycbcr, width, height, summary, |plane, px| {
+        f32::from(match plane {
+            Plane::Luma => px[0],
+            Plane::Cb => px[1],
+            Plane::Cr => px[2],
+        })
+    })
+}
+
+/// The test on 3-byte pixels, each plane's value of a pixel given by
+/// `value`.
+fn check_interleaved(
+    pixels: &[u8],
+    width: u32,
+    height: u32,
+    summary: &JpegSummary,
+    value: impl Fn(Plane, &[u8]) -> f32,
+) -> Result<(), DcDrift> {
+    let Some(mcu) = mcu_size(summary) else { return Ok(()) };
+    let row_bytes = width as usize * 3;
+    let row = |y: u32| &pixels[y as usize * row_bytes..][..row_bytes];
+    let luma = |y: u32, out: &mut [f32]| {
+        for (o, px) in out.iter_mut().zip(row(y).chunks_exact(3)) {
+            *o = value(Plane::Luma, px);
+        }
+    };
+    if let Some(d) = find(width, height, mcu, luma) {
+        return Err(d);
+    }
+    // Vertically subsampled chroma (4:2:0) was upsampled by blending each
+    // pixel row 3:1 with the nearer chroma row, which spreads a step over
+    // the rows beside the edge: the test, which subtracts the steps just
+    // inside, would see a quarter of a cast. The two pixel rows of one
+    // chroma row, averaged, show five eighths of it (in a picture half as
+    // tall, with MCUs half as tall).
+    let pairs = mcu.1 % 2 == 0 && summary.max_sampling.1 == 2;
+    let (rows, unit_h) = if pairs { (height / 2, mcu.1 / 2) } else { (height, mcu.1) };
+    for plane in [Plane::Cb, Plane::Cr] {
+        let read = |y: u32, out: &mut [f32]| {
+            if pairs {
+                let (a, b) = (row(2 * y), row(2 * y + 1));
+                for ((o, p), q) in out.iter_mut().zip(a.chunks_exact(3)).zip(b.chunks_exact(3)) {
+                    *o = 0.5 * (value(plane, p) + value(plane, q));
+                }
+            } else {
+                for (o, px) in out.iter_mut().zip(row(y).chunks_exact(3)) {
+                    *o = value(plane, px);
+                }
+            }
+        };
+        if let Some(d) = find(width, rows, (mcu.0, unit_h), read) {
             return Err(DcDrift { plane, ..d });
         }
     }
@@ -325,17 +385,16 @@ fn median(v: &mut [f32]) -> f32 {
     *v.select_nth_unstable_by(mid, f32::total_cmp).1
 }
 
-/// One plane of an RGB row, as JPEG's color transform defines it (T.871):
-/// Y, and Cb and Cr centred on 128.
-pub fn plane_of_rgb(plane: Plane, rgb: &[u8], out: &mut [f32]) {
+/// One plane of an RGB pixel, as JPEG's color transform defines it
+/// (T.871): Y, and Cb and Cr centred on 128.
+#[inline(always)]
+fn plane_of_rgb(plane: Plane, p: &[u8]) -> f32 {
     let (kr, kg, kb, offset) = match plane {
         Plane::Luma => (0.299, 0.587, 0.114, 0.0),
         Plane::Cb => (-0.168_736, -0.331_264, 0.5, 128.0),
         Plane::Cr => (0.5, -0.418_688, -0.081_312, 128.0),
     };
-    for (o, p) in out.iter_mut().zip(rgb.chunks_exact(3)) {
-        *o = offset + kr * f32::from(p[0]) + kg * f32::from(p[1]) + kb * f32::from(p[2]);
-    }
+    offset + kr * f32::from(p[0]) + kg * f32::from(p[1]) + kb * f32::from(p[2])
 }
 
 #[cfg(test)]

@@ -64,14 +64,76 @@ pub fn ycbcr_row_to_rgb(y: &[u8], cb: &[u8], cr: &[u8], rgb: &mut [u8]) {
     // result is exactly `(fixed(k) · c + HALF) >> 16` (checked against it for
     // every chroma pair in the tests).
     for (((px, &l), &b), &r) in rgb.chunks_exact_mut(3).zip(y).zip(cb).zip(cr) {
-        let (l, b, r) = (i32::from(l), i32::from(b) - 128, i32::from(r) - 128);
-        let red = l + r + ((CR_TO_R_FRACTION * r + HALF) >> FRAC_BITS);
-        let green = l - r + ((-CB_TO_G * b + CR_TO_G_FRACTION * r + HALF) >> FRAC_BITS);
-        let blue = l + 2 * b + ((CB_TO_B_FRACTION * b + HALF) >> FRAC_BITS);
-        px[0] = red.clamp(0, 255) as u8;
-        px[1] = green.clamp(0, 255) as u8;
-        px[2] = blue.clamp(0, 255) as u8;
+        px.copy_from_slice(&convert(l, b, r));
     }
+}
+
+/// Interleaved YCbCr (3 bytes a pixel, as zune-jpeg decodes without its
+/// color conversion) turned into RGB where it lies, as [`ycbcr_to_rgb`]
+/// converts each pixel.
+pub fn ycbcr_to_rgb_in_place(pixels: &mut [u8]) {
+    // In blocks of LANES pixels, taken apart into one array per component
+    // and put back together, so that the arithmetic between is on whole
+    // arrays of 16-bit numbers, which the compiler vectorizes (eight to an
+    // SSE2 register; on 3-byte pixels it does not vectorize at all). The
+    // products are kept exact: `(k·c + HALF) >> 16` is the high half of
+    // `k·c` plus the top bit of its low half, and in green's sum of two
+    // products the low halves' carries are added up.
+    const LANES: usize = 16;
+    const R: i16 = CR_TO_R_FRACTION as i16;
+    const B: i16 = CB_TO_B_FRACTION as i16;
+    const G_B: i16 = -CB_TO_G as i16;
+    const G_R: i16 = CR_TO_G_FRACTION as i16;
+    /// `k·c` as its high half and its low half.
+    #[inline(always)]
+    fn product(k: i16, c: i16) -> (i16, u16) {
+        (((i32::from(k) * i32::from(c)) >> 16) as i16, k.wrapping_mul(c) as u16)
+    }
+    let mut blocks = pixels.chunks_exact_mut(3 * LANES);
+    for block in &mut blocks {
+        let (mut l, mut b, mut r) = ([0i16; LANES], [0i16; LANES], [0i16; LANES]);
+        for (i, px) in block.chunks_exact(3).enumerate() {
+            l[i] = i16::from(px[0]);
+            b[i] = i16::from(px[1]) - 128;
+            r[i] = i16::from(px[2]) - 128;
+        }
+        let mut rgb = [[0u8; LANES]; 3];
+        for i in 0..LANES {
+            let (l, b, r) = (l[i], b[i], r[i]);
+            let (red_high, red_low) = product(R, r);
+            let (blue_high, blue_low) = product(B, b);
+            let (gb_high, gb_low) = product(G_B, b);
+            let (gr_high, gr_low) = product(G_R, r);
+            let low = gb_low.wrapping_add(gr_low);
+            let rounded = low.wrapping_add(1 << 15);
+            let carries = i16::from(low < gb_low) + i16::from(rounded < low);
+            let red = l + r + red_high + (red_low >> 15) as i16;
+            let green = l - r + gb_high + gr_high + carries;
+            let blue = l + 2 * b + blue_high + (blue_low >> 15) as i16;
+            rgb[0][i] = red.clamp(0, 255) as u8;
+            rgb[1][i] = green.clamp(0, 255) as u8;
+            rgb[2][i] = blue.clamp(0, 255) as u8;
+        }
+        for (i, px) in block.chunks_exact_mut(3).enumerate() {
+            px[0] = rgb[0][i];
+            px[1] = rgb[1][i];
+            px[2] = rgb[2][i];
+        }
+    }
+    for px in blocks.into_remainder().chunks_exact_mut(3) {
+        let rgb = convert(px[0], px[1], px[2]);
+        px.copy_from_slice(&rgb);
+    }
+}
+
+/// One pixel of [`ycbcr_row_to_rgb`].
+#[inline(always)]
+fn convert(l: u8, b: u8, r: u8) -> [u8; 3] {
+    let (l, b, r) = (i32::from(l), i32::from(b) - 128, i32::from(r) - 128);
+    let red = l + r + ((CR_TO_R_FRACTION * r + HALF) >> FRAC_BITS);
+    let green = l - r + ((-CB_TO_G * b + CR_TO_G_FRACTION * r + HALF) >> FRAC_BITS);
+    let blue = l + 2 * b + ((CB_TO_B_FRACTION * b + HALF) >> FRAC_BITS);
+    [red.clamp(0, 255) as u8, green.clamp(0, 255) as u8, blue.clamp(0, 255) as u8]
 }
 
 // YCbCr -> RGB (JFIF), as the 16-bit parts of `ycbcr_row_to_rgb`:
@@ -344,6 +406,19 @@ mod tests {
         }
         for k in [CR_TO_R_FRACTION, CB_TO_G, CR_TO_G_FRACTION, CB_TO_B_FRACTION] {
             assert!(k.abs() < 1 << 15, "{k} is not a 16-bit factor");
+        }
+    }
+
+    /// Every chroma pair at a few lumas, and a remainder of pixels short
+    /// of a block.
+    #[test]
+    fn interleaved_pixels_convert_as_single_ones() {
+        for y in [0u8, 1, 77, 128, 200, 254, 255] {
+            let mut pixels: Vec<u8> = (0..=255u8).flat_map(|cb| (0..=255u8).flat_map(move |cr| [y, cb, cr])).collect();
+            pixels.extend([y, 3, 250, y, 250, 3, y, 128, 0]);
+            let want: Vec<u8> = pixels.chunks_exact(3).flat_map(|p| ycbcr_to_rgb(p[0], p[1], p[2])).collect();
+            ycbcr_to_rgb_in_place(&mut pixels);
+            assert_eq!(pixels, want, "luma {y}");
         }
     }
 

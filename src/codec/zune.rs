@@ -8,9 +8,20 @@
 //! RST numbering nor that an interval ends where its marker is), so every
 //! frame passes [`validate_jpeg`] first, and the decoder runs strict as a
 //! second line.
+//!
+//! A color frame that `drift` checks (baseline, one scan, no restart
+//! markers) is decoded to YCbCr (zune-jpeg's upsampled planes,
+//! interleaved), checked for damage that decodes as valid data in each of
+//! Y, Cb and Cr, and converted to RGB here with libjpeg's arithmetic
+//! (`yuv`, which also converts the libjpeg-turbo build's planes). From RGB
+//! a strong color cast clips and escapes the chroma test. The conversion
+//! is ours rather than zune-jpeg's SIMD one, which it does not expose:
+//! about 0.75 ms more per 640x480 frame and 5 ms per 1920x1080 one
+//! (docs/benchmarks.md).
 
 use super::{
     CodecError, DecodeLimits, Decoded, JpegCodec, drift, encodable_size, validate_jpeg, with_standard_huffman_tables,
+    yuv,
 };
 use image::RgbImage;
 use zune_core::bytestream::ZCursor;
@@ -61,10 +72,27 @@ impl JpegCodec for ZuneCodec {
             if (width, height, info.components) != (summary.width_px, summary.height_px, summary.components) {
                 return Err(CodecError::CorruptJpeg("the decoder read other dimensions than the validator".into()));
             }
-            let pixels = decoder.decode().map_err(map_zune_error)?;
+            // A color frame the drift test applies to: YCbCr, checked, then
+            // converted (module docs).
+            let ycbcr = decoder.input_colorspace() == Some(ColorSpace::YCbCr)
+                && info.components == 3
+                && drift::mcu_size(&summary).is_some();
+            if ycbcr {
+                decoder.set_options(options.jpeg_set_out_colorspace(ColorSpace::YCbCr));
+            }
+            let mut pixels = decoder.decode().map_err(map_zune_error)?;
+            if pixels.len() != width as usize * height as usize * 3 {
+                return Err(CodecError::CorruptJpeg("decoded buffer has the wrong size".into()));
+            }
+            if ycbcr {
+                drift::check_ycbcr(&pixels, width, height, &summary)?;
+                yuv::ycbcr_to_rgb_in_place(&mut pixels);
+            }
             let image = RgbImage::from_raw(width, height, pixels)
                 .ok_or_else(|| CodecError::CorruptJpeg("decoded buffer has the wrong size".into()))?;
-            drift::check_rgb(&image, &summary)?;
+            if !ycbcr {
+                drift::check_rgb(&image, &summary)?;
+            }
             Ok(Decoded { image, source_components: info.components })
         });
         result.unwrap_or(Err(CodecError::DecoderPanicked))

@@ -30,7 +30,7 @@ use frames::{ScanLayout, Variant, cut_out, insert, layout, overwrite, variants};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use respectful::codec::{
-    CodecError, DamageKind, DecodeLimits, JpegCodec, JpegDamage, JpegSummary, ScanPos, ZuneCodec, validate_jpeg,
+    CodecError, DamageKind, DecodeLimits, JpegCodec, JpegDamage, JpegSummary, Plane, ScanPos, ZuneCodec, validate_jpeg,
 };
 use std::sync::OnceLock;
 
@@ -460,6 +460,74 @@ fn a_picture_offset_from_one_mcu_on_is_refused_by_every_backend() {
                 assert!(d.to_string().contains("damaged JPEG"), "{d}");
             }
             codec.decode(&with_restarts, &limits).unwrap_or_else(|e| panic!("{} {sampling:?}: {e}", codec.name()));
+        }
+    }
+}
+
+/// A color cast from one MCU on, as a flipped bit in a Cb or Cr DC
+/// difference leaves it, is refused by every backend, even one strong
+/// enough to clip most of the picture's red to 0 (in RGB its chroma could
+/// not be read back, which once let such a frame through the pure-Rust
+/// backend with two wearers' hats out of the classifier's range). The
+/// picture is written in YCbCr, so the cast is in the JPEG as it is.
+#[test]
+fn a_color_cast_from_one_mcu_on_is_refused_by_every_backend() {
+    use jpeg_encoder::{ColorType, Encoder, SamplingFactor};
+    let (w, h) = (320u32, 240u32);
+    let (from_row, from_col) = (5u32, 7u32);
+    let ycbcr = |cast: f32| -> Vec<u8> {
+        let mut out = Vec::with_capacity((w * h * 3) as usize);
+        for y in 0..h {
+            for x in 0..w {
+                let noise = ((x.wrapping_mul(2_654_435_761) ^ y.wrapping_mul(40_503)) % 5) as f32 - 2.0;
+                // Shapes of all brightnesses, so how much of the red clips
+                // varies from MCU to MCU.
+                let shapes = 45.0 * (x as f32 / 7.0).sin() * (y as f32 / 9.0).cos();
+                let luma = 85.0 + 0.1 * x as f32 + shapes + noise;
+                let cb = 120.0 + 6.0 * (y as f32 / 37.0).cos();
+                let mut cr = 140.0 + 5.0 * (x as f32 / 53.0).sin();
+                if (y / 16) * (w / 16) + x / 16 >= from_row * (w / 16) + from_col {
+                    cr += cast;
+                }
+                out.extend([luma, cb, cr].map(|v| v.clamp(0.0, 255.0) as u8));
+            }
+        }
+        out
+    };
+    let encode = |pixels: &[u8]| {
+        let mut jpeg = Vec::new();
+        let mut encoder = Encoder::new(&mut jpeg, 90);
+        encoder.set_sampling_factor(SamplingFactor::R_4_2_0);
+        encoder.encode(pixels, w as u16, h as u16, ColorType::Ycbcr).expect("encode");
+        jpeg
+    };
+    // A strong cast takes most of its pixels' red below 0
+    // (R = Y + 1.402 (Cr - 128)), a mild one none.
+    let strong = ycbcr(-95.0);
+    let cast_px: Vec<&[u8]> = strong.chunks_exact(3).filter(|p| p[2] < 100).collect();
+    let clipped = cast_px.iter().filter(|p| f32::from(p[0]) + 1.402 * (f32::from(p[2]) - 128.0) < 0.0).count();
+    assert!(3 * clipped > 2 * cast_px.len(), "{clipped} of {} pixels clip", cast_px.len());
+    let limits = DecodeLimits::default();
+    let ok = encode(&ycbcr(0.0));
+    for codec in backends() {
+        codec.decode(&ok, &limits).unwrap_or_else(|e| panic!("{}: {e}", codec.name()));
+    }
+    for (cast, pixels) in [(-95.0, strong.clone()), (-30.0, ycbcr(-30.0))] {
+        let bad = encode(&pixels);
+        for codec in backends() {
+            for result in [codec.decode(&bad, &limits).map(|_| ()), codec.decode_frame(&bad, &limits).map(|_| ())] {
+                let Err(CodecError::Drift(d)) = result else {
+                    panic!("{} {cast}: {result:?}", codec.name());
+                };
+                assert_eq!(
+                    (d.plane, d.mcu_row, d.mcu_col),
+                    (Plane::Cr, from_row, from_col),
+                    "{} {cast}: {d:?}",
+                    codec.name()
+                );
+                // Read from upsampled chroma, a cast shows at least half its size.
+                assert!(f32::from(d.levels) <= 0.5 * cast, "{} {cast}: {d:?}", codec.name());
+            }
         }
     }
 }

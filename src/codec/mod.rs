@@ -35,7 +35,7 @@ pub use turbo::TurboCodec;
 pub use validate::{
     DamageKind, JpegDamage, JpegSummary, MAX_HUFFMAN_TABLES, MAX_SCANS, MAX_SEGMENTS, ScanPos, validate_jpeg,
 };
-pub use yuv::{Yuv420, rgb_to_ycbcr, ycbcr_row_to_rgb, ycbcr_to_rgb, ycbcr_to_rgb_in_place};
+pub use yuv::{Yuv420, rgb_to_ycbcr, ycbcr_row_to_rgb, ycbcr_to_rgb};
 pub use zune::ZuneCodec;
 
 use image::RgbImage;

@@ -16,7 +16,7 @@
 //! (`yuv`, which also converts the libjpeg-turbo build's planes). From RGB
 //! a strong color cast clips and escapes the chroma test. The conversion
 //! is ours rather than zune-jpeg's SIMD one, which it does not expose:
-//! about 0.75 ms more per 640x480 frame and 5 ms per 1920x1080 one
+//! about 0.75 ms more per 640x480 frame and 6.5 ms per 1920x1080 one
 //! (docs/benchmarks.md).
 
 use super::{

@@ -3,8 +3,10 @@
 //! components, paper 8), track (2000 particles per filter, paper 9), paint
 //! the face ellipses, JPEG encode; their sum; the whole worker step
 //! measured as one; and the ratios to the codec floor, which any proxy
-//! that re-encodes pays: the codec's own RGB decode (without the JPEG
-//! validation ours runs first, timed apart) + the RGB encode. Decode,
+//! that re-encodes pays: the bare decoder's RGB decode (zune-jpeg or
+//! libjpeg-turbo called directly, without the JPEG validation and the
+//! drift test ours runs, which a proxy without them would not pay) + the
+//! RGB encode. Decode,
 //! validation and encode are timed alone, in the form the step uses (YCbCr
 //! planes with libjpeg-turbo, RGB with the pure-Rust codec), and so is the
 //! floor in that form ("planes floor": what a proxy that never leaves
@@ -93,6 +95,32 @@ fn time_ms<T>(f: impl FnOnce() -> T) -> f64 {
     ms_since(t)
 }
 
+/// The bare decoder to RGB, as a proxy without our checks would call it.
+#[cfg(not(feature = "turbojpeg"))]
+fn bare_decode(jpeg: &[u8]) -> Vec<u8> {
+    use zune_core::{bytestream::ZCursor, colorspace::ColorSpace, options::DecoderOptions};
+    let options = DecoderOptions::new_fast().jpeg_set_out_colorspace(ColorSpace::RGB);
+    let jpeg = respectful::codec::with_standard_huffman_tables(jpeg);
+    zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(&jpeg[..]), options).decode().expect("decodes")
+}
+
+/// The bare decoder to RGB, as a proxy without our checks would call it.
+#[cfg(feature = "turbojpeg")]
+fn bare_decode(jpeg: &[u8]) -> Vec<u8> {
+    let mut d = turbojpeg::Decompressor::new().expect("handle");
+    let h = d.read_header(jpeg).expect("header");
+    let mut px = vec![0u8; h.width * h.height * 3];
+    let out = turbojpeg::Image {
+        pixels: px.as_mut_slice(),
+        width: h.width,
+        pitch: h.width * 3,
+        height: h.height,
+        format: turbojpeg::PixelFormat::RGB,
+    };
+    d.decompress(jpeg, out).expect("decodes");
+    px
+}
+
 /// Per-frame samples of one scene, ms (the ratio: step over its frame's floor).
 #[derive(Default)]
 struct Timings {
@@ -101,7 +129,7 @@ struct Timings {
     track: Vec<f64>,
     paint: Vec<f64>,
     decode: Vec<f64>,
-    rgb_decode: Vec<f64>,
+    bare_decode: Vec<f64>,
     validate: Vec<f64>,
     rgb_encode: Vec<f64>,
     encode: Vec<f64>,
@@ -114,8 +142,8 @@ struct Row {
     stages: Vec<(&'static str, Stats)>,
     /// The validation inside `decode`.
     validate: Stats,
-    /// The codec's RGB decode (validation included) and RGB encode.
-    rgb_decode: Stats,
+    /// The bare decoder's RGB decode, and the codec's RGB encode.
+    bare_decode: Stats,
     rgb_encode: Stats,
     whole: Stats,
     /// The step over the codec floor, frame by frame (both timed on the same frame, one after the other).
@@ -131,12 +159,13 @@ impl Row {
         self.stages.iter().find(|s| s.0 == name).map_or(f64::NAN, |s| s.1.median)
     }
 
-    /// The codec floor: its own RGB decode and the RGB encode, medians, ms.
+    /// The codec floor: the bare RGB decode and the RGB encode, medians, ms.
     fn floor(&self) -> f64 {
-        self.rgb_decode.median - self.validate.median + self.rgb_encode.median
+        self.bare_decode.median + self.rgb_encode.median
     }
 
-    /// The floor in the step's own pixel form (planes or RGB), ms.
+    /// Our decode in the step's own pixel form (planes or RGB), less the
+    /// validation, and the encode from it, ms.
     fn form_floor(&self) -> f64 {
         self.stage("decode") - self.validate.median + self.stage("encode")
     }
@@ -190,9 +219,8 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
             let served = report.outcome.expect("maskable");
             // The step's decode: YCbCr planes where the codec has them.
             let decode = time_ms(|| codec.decode_frame(j, &limits).expect("decodable"));
-            let rgb_decode = time_ms(|| codec.decode(j, &limits).expect("decodable"));
-            // The fail-closed check every decode runs first (issue 10); the
-            // codec floor leaves it out, since a proxy without it would not pay it.
+            let bare_decode = time_ms(|| bare_decode(j));
+            // The fail-closed check every decode runs first (issue 10).
             let validate = time_ms(|| validate_jpeg(j, &limits).expect("valid"));
             let rgb_encode = time_ms(|| codec.encode(&images[seq], SERVED_QUALITY).expect("encodable"));
             let encode = time_ms(|| {
@@ -210,11 +238,11 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
             t.track.push(report.times.track.as_secs_f64() * 1e3);
             t.paint.push(report.times.mask.as_secs_f64() * 1e3);
             t.decode.push(decode);
-            t.rgb_decode.push(rgb_decode);
+            t.bare_decode.push(bare_decode);
             t.validate.push(validate);
             t.rgb_encode.push(rgb_encode);
             t.encode.push(encode);
-            t.ratio.push(whole / (rgb_decode - validate + rgb_encode));
+            t.ratio.push(whole / (bare_decode + rgb_encode));
             served_bytes += served.jpeg().len();
             tracks += located.tracks.len();
             for b in &located.tracks {
@@ -235,7 +263,7 @@ fn bench_scene(table: &Arc<EtaTable>, width: u32, height: u32, wearers: usize) -
         ),
         megapixels: f64::from(width) * f64::from(height) / 1e6,
         validate: stats(t.validate),
-        rgb_decode: stats(t.rgb_decode),
+        bare_decode: stats(t.bare_decode),
         rgb_encode: stats(t.rgb_encode),
         ratio: stats(t.ratio),
         stages: vec![("decode", decode), ("detect", detect), ("track", track), ("paint", paint), ("encode", encode)],
@@ -295,8 +323,8 @@ fn main() {
             .collect()
     });
     println!(
-        "figures: median [10th-90th percentile] ms, and the median over the codec floor: the codec's own RGB decode \
-         (our decode minus the JPEG validation it runs first) + RGB encode"
+        "figures: median [10th-90th percentile] ms, and the median over the codec floor: the bare decoder's RGB \
+         decode (without our JPEG validation and drift test) + RGB encode"
     );
     for row in &rows {
         println!(
@@ -331,9 +359,10 @@ fn main() {
         );
         let r = row.ratio;
         println!("  {:<8} {:>6.2}x [{:>5.2}-{:>5.2}]  step / floor of the same frame", "ratio", r.median, r.p10, r.p90);
-        let (d, e) = (row.rgb_decode, row.rgb_encode);
+        let (d, e) = (row.bare_decode, row.rgb_encode);
         println!(
-            "  codec floor (codec RGB decode {:.2} - validate + RGB encode {:.2}) {floor:.2} ms; in the step's form {:.2} ms",
+            "  codec floor (bare RGB decode {:.2} + RGB encode {:.2}) {floor:.2} ms; our decode less validate + \
+             encode in the step's form {:.2} ms",
             d.median,
             e.median,
             row.form_floor()

@@ -21,28 +21,22 @@
 //! For a drift starting at MCU `(r, c)`, that value is about `Δ` on the top
 //! edges of row `r` from column `c` on (the `right` run) and on the top
 //! edges of row `r + 1` left of column `c` (the `left` run), and about 0
-//! elsewhere. A drift is reported when at least [`MIN_AGREEING`] of each
-//! run of [`MIN_RUN`] MCUs or more (all of a shorter one) lie within
-//! [`tolerance`] of one offset, that offset is at least
-//! [`MIN_DRIFT_LEVELS`], and at most [`MAX_ELSEWHERE`] of the MCUs beside
-//! the two runs (row `r` left of `c`, row `r + 1` from `c` on, which a
-//! drift leaves without a step) show it.
+//! elsewhere. A drift is reported when both runs have at least [`MIN_RUN`]
+//! MCUs, at least [`MIN_AGREEING`] of each run lie within [`tolerance`] of
+//! one offset, that offset is at least [`MIN_DRIFT_LEVELS`], and at most
+//! [`MAX_ELSEWHERE`] of the MCUs beside the two runs (row `r` left of `c`,
+//! row `r + 1` from `c` on, which a drift leaves without a step) show it.
 //!
 //! Two runs on two rows are what tell a drift from the picture's own edges
 //! and overlays: a timestamp band or a letterbox bar is one straight edge
 //! (the `left` run of any staircase along it steps at random), and so is a
-//! box from some column to the right edge. A drift that starts within
-//! [`MIN_RUN`] MCUs of either end of a row has one short run and one of
-//! nearly the whole row; it is reported when every MCU of the short run
-//! shows the offset (before 2026-12-24 it was not looked for: an eighth
-//! of the places a drift can start in a 640x480 frame). A drift that
-//! starts at a row's first MCU, or in the first row, is one straight edge
-//! and is not found. Measured on 457 real photos (the two real footage
-//! sets) and 1420 frames of four suite scenarios: no false alarm, in
-//! either build. Of the 207 single-bit flips above that decode, it
-//! refuses 10 (12 with libjpeg-turbo's YCbCr planes), among them 3 of the
-//! 4 that hid or shrank the hat's ellipse; the fourth drifts from the
-//! first MCU row on.
+//! box from some column to the right edge. So a drift that starts within
+//! [`MIN_RUN`] MCUs of either end of a row, or in the first row, is not
+//! found. Measured on 457 real photos (the two real footage sets) and 1420
+//! frames of four suite scenarios: no false alarm, in either build. Of the
+//! 207 single-bit flips above that decode, it refuses 10 (12 with
+//! libjpeg-turbo's YCbCr planes), among them 3 of the 4 that hid or shrank
+//! the hat's ellipse; the fourth drifts from the first MCU row on.
 //!
 //! Cost: one pass over 4 pixel rows per MCU row, and a median of an MCU's
 //! width of steps only where at least half of them are large. On a
@@ -241,13 +235,13 @@ fn find_in(
             let (mut left, mut above_left) = (0usize, 0usize);
             let mut right = top.iter().filter(|&&s| shows(s)).count();
             let mut below_right = next.iter().filter(|&&s| shows(s)).count();
-            for c in 0..cols {
-                if c >= 1 {
-                    let (n_left, n_right) = (c, cols - c);
-                    let stepped = agrees(left, n_left) && agrees(right, n_right);
+            for c in 0..=cols - MIN_RUN {
+                if c >= MIN_RUN {
+                    let (n_left, n_right) = (c as f32, (cols - c) as f32);
+                    let stepped = left as f32 >= MIN_AGREEING * n_left && right as f32 >= MIN_AGREEING * n_right;
                     // A straight edge across the row steps on both sides of c.
-                    let only_there = above_left as f32 <= MAX_ELSEWHERE * n_left as f32
-                        && below_right as f32 <= MAX_ELSEWHERE * n_right as f32;
+                    let only_there =
+                        above_left as f32 <= MAX_ELSEWHERE * n_left && below_right as f32 <= MAX_ELSEWHERE * n_right;
                     if stepped && only_there {
                         let evidence = left + right;
                         if best.is_none_or(|(e, _)| evidence > e) {
@@ -267,14 +261,6 @@ fn find_in(
         }
     }
     best.map(|(_, d)| d)
-}
-
-/// Whether `count` of a run of `n` MCUs showing an offset is enough: at
-/// least [`MIN_AGREEING`] of a run of [`MIN_RUN`] or more, every MCU of a
-/// shorter one (a drift that starts within [`MIN_RUN`] MCUs of a row's
-/// end, whose other run is then nearly the whole row).
-fn agrees(count: usize, n: usize) -> bool {
-    if n >= MIN_RUN { count as f32 >= MIN_AGREEING * n as f32 } else { count == n }
 }
 
 /// The offsets a row of steps suggests: the median of its steps of at
@@ -503,21 +489,11 @@ mod tests {
     }
 
     #[test]
-    fn drifts_near_a_row_end_are_found_but_not_from_its_first_mcu() {
+    fn drifts_near_a_row_end_and_tiny_pictures_are_let_through() {
         let (w, h, mcu) = (640, 480, (16, 16));
         let clean = picture(w, h, scene);
-        for at in [(10, 1), (10, 2), (10, 38), (10, 39)] {
-            let d = run(w, h, mcu, &drifted(w, mcu, &clean, at, 50.0)).expect("found");
-            assert_eq!((d.mcu_row, d.mcu_col), at, "{d:?}");
-        }
-        // From a row's first MCU a drift is one straight edge, as an
-        // overlay's is (`edges_bands_and_boxes_of_the_picture_are_not_drifts`).
-        assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 0), 50.0)), None);
-        // A box from column 1 or 2 to the right edge steps on one row.
-        for from in [16, 32] {
-            let boxed = picture(w, h, |x, y| if x >= from && (160..256).contains(&y) { 230.0 } else { scene(x, y) });
-            assert_eq!(run(w, h, mcu, &boxed), None, "box from x = {from}");
-        }
+        assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 1), 50.0)), None);
+        assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 39), 50.0)), None);
         assert_eq!(run(64, 32, mcu, &picture(64, 32, scene)), None);
     }
 

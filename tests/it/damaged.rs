@@ -531,3 +531,22 @@ fn a_color_cast_from_one_mcu_on_is_refused_by_every_backend() {
         }
     }
 }
+
+/// Undamaged pictures of a hash texture (power-of-two periods, every level
+/// in one MCU) are not taken for damage by any backend: such frames once
+/// failed when a drift's short run near a row's end was allowed to be a
+/// single MCU (one frame in 256 at 1 MCU, another at 2).
+#[test]
+fn hash_textures_are_not_drifts() {
+    let limits = DecodeLimits::default();
+    for n in 0..=255u8 {
+        let img = image::RgbImage::from_fn(320, 240, |x, y| {
+            let h = (x.wrapping_mul(2_654_435_761) ^ y.wrapping_mul(40_503) ^ u32::from(n)) as u8;
+            image::Rgb([n, h, h.wrapping_mul(7)])
+        });
+        for codec in backends() {
+            let jpeg = codec.encode(&img, 95).expect("encodable");
+            codec.decode(&jpeg, &limits).unwrap_or_else(|e| panic!("{} frame {n}: {e}", codec.name()));
+        }
+    }
+}

@@ -62,28 +62,16 @@ fn fastest_ms(jpegs: &[Vec<u8>], mut f: impl FnMut(&[u8])) -> f64 {
     best.iter().sum::<f64>() / jpegs.len() as f64
 }
 
+#[path = "support/bare_decode.rs"]
+mod bare_decode;
+
 fn zune_raw(jpeg: &[u8]) {
-    use zune_core::{bytestream::ZCursor, colorspace::ColorSpace, options::DecoderOptions};
-    let options = DecoderOptions::new_fast().jpeg_set_out_colorspace(ColorSpace::RGB);
-    let jpeg = respectful::codec::with_standard_huffman_tables(jpeg);
-    let mut d = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(&jpeg[..]), options);
-    black_box(d.decode().expect("decodes"));
+    black_box(bare_decode::zune(jpeg));
 }
 
 #[cfg(feature = "turbojpeg")]
 fn turbo_raw(jpeg: &[u8]) {
-    let mut d = turbojpeg::Decompressor::new().expect("handle");
-    let h = d.read_header(jpeg).expect("header");
-    let mut px = vec![0u8; h.width * h.height * 3];
-    let out = turbojpeg::Image {
-        pixels: px.as_mut_slice(),
-        width: h.width,
-        pitch: h.width * 3,
-        height: h.height,
-        format: turbojpeg::PixelFormat::RGB,
-    };
-    d.decompress(jpeg, out).expect("decodes");
-    black_box(px);
+    black_box(bare_decode::turbo(jpeg));
 }
 
 fn main() {

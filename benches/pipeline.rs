@@ -95,30 +95,15 @@ fn time_ms<T>(f: impl FnOnce() -> T) -> f64 {
     ms_since(t)
 }
 
-/// The bare decoder to RGB, as a proxy without our checks would call it.
-#[cfg(not(feature = "turbojpeg"))]
-fn bare_decode(jpeg: &[u8]) -> Vec<u8> {
-    use zune_core::{bytestream::ZCursor, colorspace::ColorSpace, options::DecoderOptions};
-    let options = DecoderOptions::new_fast().jpeg_set_out_colorspace(ColorSpace::RGB);
-    let jpeg = respectful::codec::with_standard_huffman_tables(jpeg);
-    zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(&jpeg[..]), options).decode().expect("decodes")
-}
+#[path = "support/bare_decode.rs"]
+mod bare_decode;
 
-/// The bare decoder to RGB, as a proxy without our checks would call it.
-#[cfg(feature = "turbojpeg")]
+/// The floor's decode: the default backend's bare decoder.
 fn bare_decode(jpeg: &[u8]) -> Vec<u8> {
-    let mut d = turbojpeg::Decompressor::new().expect("handle");
-    let h = d.read_header(jpeg).expect("header");
-    let mut px = vec![0u8; h.width * h.height * 3];
-    let out = turbojpeg::Image {
-        pixels: px.as_mut_slice(),
-        width: h.width,
-        pitch: h.width * 3,
-        height: h.height,
-        format: turbojpeg::PixelFormat::RGB,
-    };
-    d.decompress(jpeg, out).expect("decodes");
-    px
+    #[cfg(feature = "turbojpeg")]
+    return bare_decode::turbo(jpeg);
+    #[cfg(not(feature = "turbojpeg"))]
+    return bare_decode::zune(jpeg);
 }
 
 /// Per-frame samples of one scene, ms (the ratio: step over its frame's floor).

@@ -113,8 +113,6 @@ pub enum Plane {
 }
 
 impl Plane {
-    pub const ALL: [Plane; 3] = [Plane::Luma, Plane::Cb, Plane::Cr];
-
     pub fn name(self) -> &'static str {
         match self {
             Plane::Luma => "luma",

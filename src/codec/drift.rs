@@ -39,10 +39,12 @@
 //! the hat's ellipse; the fourth drifts from the first MCU row on.
 //!
 //! Cost: one pass over 4 pixel rows per MCU row, and a median of an MCU's
-//! width of steps only where at least half of them are large. On a
-//! 640x480 frame the libjpeg-turbo decode took about 0.1 ms more with it
-//! (1.17 against 1.06 ms, fastest of four runs), on 1280x720 0.3 ms
-//! (3.13 against 2.82).
+//! width of steps only where enough of them are large one way for the
+//! median to be (`shown_median`). In YCbCr planes of a 640x480 frame of
+//! the pipeline bench's scene (sensor noise) the three planes' tests take
+//! about 0.17 ms (the libjpeg-turbo decode to planes less the bare decode
+//! and the validation, fastest of 60), 0.24 ms when the median was taken
+//! wherever half the steps were large either way.
 //!
 //! Only baseline frames with one interleaved scan and no restart markers
 //! are checked: with restart intervals a drift ends at the interval's end,
@@ -210,12 +212,7 @@ fn find_in(
                 let inside = 0.5 * ((above[x] - above2[x]) + (below2[x] - below[x]));
                 *v = (below[x] - above[x]) - inside;
             }
-            // A median under SHOWN_LEVELS in size can neither suggest an
-            // offset nor show one (see `tolerance`), and most edges are
-            // smooth: skip the median when under half the steps are that
-            // large (then the median is smaller).
-            let large = unit.iter().filter(|v| v.abs() >= SHOWN_LEVELS).count();
-            steps[r * cols + c] = if 2 * large < unit.len() { 0.0 } else { median(unit) };
+            steps[r * cols + c] = shown_median(unit);
         }
     }
     let mut best: Option<(usize, DcDrift)> = None;
@@ -374,6 +371,22 @@ pub fn check_pixels(pixels: &Pixels, summary: &JpegSummary) -> Result<(), DcDrif
     Ok(())
 }
 
+/// The median of an edge's steps where it is at least [`SHOWN_LEVELS`] in
+/// size, else 0: a smaller one can neither suggest an offset nor show one
+/// (see [`tolerance`]), and 0 does neither either.
+///
+/// The median (`steps[mid]` once sorted) is at least `SHOWN_LEVELS`
+/// exactly when `len - mid` steps are, and at most `-SHOWN_LEVELS` exactly
+/// when `mid + 1` are. Counting them tells, so the median is taken only
+/// then. Most edges are smooth, and noise steps both ways, so it rarely is.
+fn shown_median(steps: &mut [f32]) -> f32 {
+    let (up, down) = steps
+        .iter()
+        .fold((0, 0), |(up, down), &v| (up + usize::from(v >= SHOWN_LEVELS), down + usize::from(v <= -SHOWN_LEVELS)));
+    let mid = steps.len() / 2;
+    if up >= steps.len() - mid || down > mid { median(steps) } else { 0.0 }
+}
+
 /// The median of `v` (the upper one of an even count); NaN-free input.
 fn median(v: &mut [f32]) -> f32 {
     if v.is_empty() {
@@ -477,6 +490,23 @@ mod tests {
         // A drift too small to matter.
         let clean = picture(w, h, scene);
         assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 10), 6.0)), None);
+    }
+
+    /// The counts stand for the median: against the median itself, over
+    /// random edges of both MCU widths, many at the threshold.
+    #[test]
+    fn a_median_is_skipped_exactly_when_it_is_under_the_shown_size() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let levels = [-9.0, -7.5, -7.0, -6.5, 0.0, 3.0, 6.5, 7.0, 7.5, 12.0];
+        for len in [8, 16, 7, 1] {
+            for _ in 0..20_000 {
+                let mut steps: Vec<f32> = (0..len).map(|_| levels[rng.random_range(0..levels.len())]).collect();
+                let m = median(&mut steps.clone());
+                let want = if m.abs() >= SHOWN_LEVELS { m } else { 0.0 };
+                assert_eq!(shown_median(&mut steps), want, "{steps:?}");
+            }
+        }
     }
 
     #[test]

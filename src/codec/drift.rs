@@ -273,7 +273,7 @@ fn candidates(steps: &[f32], scratch: &mut Vec<f32>) -> [Option<f32>; 2] {
 /// Y, Cb and Cr.
 pub fn check_rgb(image: &RgbImage, summary: &JpegSummary) -> Result<(), DcDrift> {
     let (w, h) = image.dimensions();
-    check_interleaved(image.as_raw(), w, h, summary, plane_of_rgb)
+    check_interleaved(image.as_raw(), w, h, summary, Interleaved::Rgb)
 }
 
 /// The test on a decoded picture in interleaved YCbCr, 3 bytes a pixel
@@ -282,61 +282,105 @@ pub fn check_rgb(image: &RgbImage, summary: &JpegSummary) -> Result<(), DcDrift>
 /// `height` pixels (callers check). Unlike [`check_rgb`] it sees a cast
 /// strong enough to clip the RGB picture.
 pub fn check_ycbcr(ycbcr: &[u8], width: u32, height: u32, summary: &JpegSummary) -> Result<(), DcDrift> {
-    check_interleaved(ycbcr, width, height, summary, |plane, px| {
-        f32::from(match plane {
-            Plane::Luma => px[0],
-            Plane::Cb => px[1],
-            Plane::Cr => px[2],
-        })
-    })
+    check_interleaved(ycbcr, width, height, summary, Interleaved::Ycbcr)
 }
 
-/// The test on 3-byte pixels, each plane's value of a pixel given by
-/// `value`.
+/// What the 3 bytes of an interleaved pixel are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Interleaved {
+    Rgb,
+    Ycbcr,
+}
+
+thread_local! {
+    /// Per thread, reused: one channel of a row of interleaved pixels
+    /// ([`plane_line`]), and a second line of values for the row pairs.
+    static LINES: std::cell::RefCell<(Vec<u8>, Vec<f32>)> = std::cell::RefCell::default();
+}
+
+/// One plane's values of a row of interleaved pixels, into `out`.
+///
+/// In YCbCr a plane's value is one byte of the pixel. Those bytes are
+/// first copied out into a line, and the line then converted: on 3-byte
+/// pixels the compiler converts one value at a time, on a line of bytes
+/// several at once (measured, default build, 640x480: the test's cost
+/// down by about a quarter). In RGB each value needs all three bytes, and
+/// copying the three channels out first cost more than it saved, so it is
+/// computed from the pixel directly. Either way each value is computed by
+/// the same expression as before.
+fn plane_line(form: Interleaved, plane: Plane, row: &[u8], line: &mut Vec<u8>, out: &mut [f32]) {
+    let n = out.len().min(row.len() / 3);
+    let out = &mut out[..n];
+    match form {
+        Interleaved::Ycbcr => {
+            line.resize(n, 0);
+            match plane {
+                Plane::Luma => gather::<0>(row, line),
+                Plane::Cb => gather::<1>(row, line),
+                Plane::Cr => gather::<2>(row, line),
+            }
+            for (o, &v) in out.iter_mut().zip(line.iter()) {
+                *o = f32::from(v);
+            }
+        }
+        Interleaved::Rgb => {
+            for (o, px) in out.iter_mut().zip(row.chunks_exact(3)) {
+                *o = plane_of_rgb(plane, px[0], px[1], px[2]);
+            }
+        }
+    }
+}
+
+/// Byte `K` of each 3-byte pixel of `row`, into `out`.
+fn gather<const K: usize>(row: &[u8], out: &mut [u8]) {
+    for (o, px) in out.iter_mut().zip(row.chunks_exact(3)) {
+        *o = px[K];
+    }
+}
+
+/// The test on 3-byte pixels of the given form.
 fn check_interleaved(
     pixels: &[u8],
     width: u32,
     height: u32,
     summary: &JpegSummary,
-    value: impl Fn(Plane, &[u8]) -> f32,
+    form: Interleaved,
 ) -> Result<(), DcDrift> {
     let Some(mcu) = mcu_size(summary) else { return Ok(()) };
     let row_bytes = width as usize * 3;
     let row = |y: u32| &pixels[y as usize * row_bytes..][..row_bytes];
-    let luma = |y: u32, out: &mut [f32]| {
-        for (o, px) in out.iter_mut().zip(row(y).chunks_exact(3)) {
-            *o = value(Plane::Luma, px);
+    LINES.with_borrow_mut(|(line, second)| {
+        let luma = |y: u32, out: &mut [f32]| plane_line(form, Plane::Luma, row(y), line, out);
+        if let Some(d) = find(width, height, mcu, luma) {
+            return Err(d);
         }
-    };
-    if let Some(d) = find(width, height, mcu, luma) {
-        return Err(d);
-    }
-    // Vertically subsampled chroma (4:2:0) was upsampled by blending each
-    // pixel row 3:1 with the nearer chroma row, which spreads a step over
-    // the rows beside the edge: the test, which subtracts the steps just
-    // inside, would see a quarter of a cast. The two pixel rows of one
-    // chroma row, averaged, show five eighths of it (in a picture half as
-    // tall, with MCUs half as tall).
-    let pairs = mcu.1 % 2 == 0 && summary.max_sampling.1 == 2;
-    let (rows, unit_h) = if pairs { (height / 2, mcu.1 / 2) } else { (height, mcu.1) };
-    for plane in [Plane::Cb, Plane::Cr] {
-        let read = |y: u32, out: &mut [f32]| {
-            if pairs {
-                let (a, b) = (row(2 * y), row(2 * y + 1));
-                for ((o, p), q) in out.iter_mut().zip(a.chunks_exact(3)).zip(b.chunks_exact(3)) {
-                    *o = 0.5 * (value(plane, p) + value(plane, q));
+        // Vertically subsampled chroma (4:2:0) was upsampled by blending each
+        // pixel row 3:1 with the nearer chroma row, which spreads a step over
+        // the rows beside the edge: the test, which subtracts the steps just
+        // inside, would see a quarter of a cast. The two pixel rows of one
+        // chroma row, averaged, show five eighths of it (in a picture half as
+        // tall, with MCUs half as tall).
+        let pairs = mcu.1 % 2 == 0 && summary.max_sampling.1 == 2;
+        let (rows, unit_h) = if pairs { (height / 2, mcu.1 / 2) } else { (height, mcu.1) };
+        for plane in [Plane::Cb, Plane::Cr] {
+            let read = |y: u32, out: &mut [f32]| {
+                if pairs {
+                    plane_line(form, plane, row(2 * y), line, out);
+                    second.resize(out.len(), 0.0);
+                    plane_line(form, plane, row(2 * y + 1), line, second);
+                    for (o, &q) in out.iter_mut().zip(second.iter()) {
+                        *o = 0.5 * (*o + q);
+                    }
+                } else {
+                    plane_line(form, plane, row(y), line, out);
                 }
-            } else {
-                for (o, px) in out.iter_mut().zip(row(y).chunks_exact(3)) {
-                    *o = value(plane, px);
-                }
+            };
+            if let Some(d) = find(width, rows, (mcu.0, unit_h), read) {
+                return Err(DcDrift { plane, ..d });
             }
-        };
-        if let Some(d) = find(width, rows, (mcu.0, unit_h), read) {
-            return Err(DcDrift { plane, ..d });
         }
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
 /// The test on decoded pixels (RGB, or YCbCr 4:2:0 planes read as they are).
@@ -399,13 +443,13 @@ fn median(v: &mut [f32]) -> f32 {
 /// One plane of an RGB pixel, as JPEG's color transform defines it
 /// (T.871): Y, and Cb and Cr centred on 128.
 #[inline(always)]
-fn plane_of_rgb(plane: Plane, p: &[u8]) -> f32 {
+fn plane_of_rgb(plane: Plane, r: u8, g: u8, b: u8) -> f32 {
     let (kr, kg, kb, offset) = match plane {
         Plane::Luma => (0.299, 0.587, 0.114, 0.0),
         Plane::Cb => (-0.168_736, -0.331_264, 0.5, 128.0),
         Plane::Cr => (0.5, -0.418_688, -0.081_312, 128.0),
     };
-    offset + kr * f32::from(p[0]) + kg * f32::from(p[1]) + kb * f32::from(p[2])
+    offset + kr * f32::from(r) + kg * f32::from(g) + kb * f32::from(b)
 }
 
 #[cfg(test)]
@@ -490,6 +534,22 @@ mod tests {
         // A drift too small to matter.
         let clean = picture(w, h, scene);
         assert_eq!(run(w, h, mcu, &drifted(w, mcu, &clean, (10, 10), 6.0)), None);
+    }
+
+    /// A row's plane values as the test reads them are each pixel's own:
+    /// its byte of the plane in YCbCr, JPEG's transform of it in RGB.
+    #[test]
+    fn plane_lines_hold_each_pixels_value() {
+        let row: Vec<u8> = (0..3 * 37u32).map(|i| (i * 97 % 256) as u8).collect();
+        let (mut line, mut out) = (Vec::new(), vec![0.0f32; 37]);
+        for (k, plane) in [Plane::Luma, Plane::Cb, Plane::Cr].into_iter().enumerate() {
+            plane_line(Interleaved::Ycbcr, plane, &row, &mut line, &mut out);
+            let want: Vec<f32> = row.chunks_exact(3).map(|px| f32::from(px[k])).collect();
+            assert_eq!(out, want, "{plane}");
+            plane_line(Interleaved::Rgb, plane, &row, &mut line, &mut out);
+            let want: Vec<f32> = row.chunks_exact(3).map(|px| plane_of_rgb(plane, px[0], px[1], px[2])).collect();
+            assert_eq!(out, want, "{plane}");
+        }
     }
 
     /// The counts stand for the median: against the median itself, over

@@ -80,17 +80,17 @@ impl JpegCodec for ZuneCodec {
             if ycbcr {
                 decoder.set_options(options.jpeg_set_out_colorspace(ColorSpace::YCbCr));
             }
-            let mut pixels = decoder.decode().map_err(map_zune_error)?;
-            if pixels.len() != width as usize * height as usize * 3 {
-                return Err(CodecError::CorruptJpeg("decoded buffer has the wrong size".into()));
-            }
-            if ycbcr {
-                drift::check_ycbcr(&pixels, width, height, &summary)?;
-                yuv::ycbcr_to_rgb_in_place(&mut pixels);
-            }
-            let image = RgbImage::from_raw(width, height, pixels)
+            let pixels = decoder.decode().map_err(map_zune_error)?;
+            // Exactly the frame's pixels (YCbCr or RGB, 3 bytes each), before
+            // the test and the conversion read them: `from_raw` alone would
+            // also take a longer buffer.
+            let mut image = RgbImage::from_raw(width, height, pixels)
+                .filter(|image| image.as_raw().len() == width as usize * height as usize * 3)
                 .ok_or_else(|| CodecError::CorruptJpeg("decoded buffer has the wrong size".into()))?;
-            if !ycbcr {
+            if ycbcr {
+                drift::check_ycbcr(image.as_raw(), width, height, &summary)?;
+                yuv::ycbcr_to_rgb_in_place(&mut image);
+            } else {
                 drift::check_rgb(&image, &summary)?;
             }
             Ok(Decoded { image, source_components: info.components })

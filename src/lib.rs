@@ -54,6 +54,7 @@ pub mod metrics;
 pub mod natural_order;
 pub mod params;
 pub mod pipeline;
+mod scratch;
 pub mod serve;
 pub mod sim;
 pub mod tracking;

@@ -20,8 +20,18 @@
 //! bits, rounded to nearest; YCbCr to RGB rounds as libjpeg's tables do
 //! (`jdcolor.c`), so planes converted here match libjpeg's RGB decode.
 
+use crate::scratch;
 use image::{Rgb, RgbImage};
 use rayon::prelude::*;
+use std::cell::RefCell;
+
+/// A pixel row's Cb and Cr sums of two chroma rows, and the two upsampled
+/// to the pixel row's width.
+type ChromaRows = (Vec<u16>, Vec<u16>, Vec<u8>, Vec<u8>);
+
+thread_local! {
+    static CHROMA_ROWS: RefCell<ChromaRows> = RefCell::default();
+}
 
 /// Fractional bits of the fixed-point conversions.
 const FRAC_BITS: u32 = 16;
@@ -357,9 +367,10 @@ impl Yuv420 {
         let (ys, cs) = (self.luma_stride(), self.chroma_stride());
         let ch = self.buf.len() / 6 / cs;
         let raw: &mut [u8] = out;
-        raw.par_chunks_mut(3 * w).enumerate().for_each_init(
-            || (vec![0u16; cs], vec![0u16; cs], vec![0u8; w], vec![0u8; w]),
-            |(sum_cb, sum_cr, up_cb, up_cr), (y, row)| {
+        raw.par_chunks_mut(3 * w).enumerate().for_each(|(y, row)| {
+            scratch::with(&CHROMA_ROWS, |(sum_cb, sum_cr, up_cb, up_cr)| {
+                let (sum_cb, sum_cr) = (scratch::fit(sum_cb, cs), scratch::fit(sum_cr, cs));
+                let (up_cb, up_cr) = (scratch::fit(up_cb, w), scratch::fit(up_cr, w));
                 // The chroma row of this pixel row and its nearer neighbour.
                 let cy = y / 2;
                 let near = if y % 2 == 0 { cy.saturating_sub(1) } else { (cy + 1).min(ch - 1) };
@@ -371,8 +382,8 @@ impl Yuv420 {
                     upsample_row(sum, up);
                 }
                 ycbcr_row_to_rgb(&y_plane[y * ys..][..w], up_cb, up_cr, row);
-            },
-        );
+            })
+        });
     }
 }
 

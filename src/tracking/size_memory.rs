@@ -83,14 +83,17 @@ impl SizeMemory {
         if self.samples.is_empty() {
             return None;
         }
-        let quantile = |mut v: Vec<f32>| {
-            v.sort_by(f32::total_cmp);
-            v[((v.len() - 1) as f32 * SIZE_QUANTILE).round() as usize]
+        // On the stack: `record` keeps at most MAX_SIZE_SAMPLES samples.
+        // The element a sort would put at the quantile's index is the one
+        // `select_nth_unstable_by` puts there, without sorting the rest.
+        let quantile = |side: fn(&(f64, f32, f32)) -> f32| {
+            let mut values = [0.0f32; MAX_SIZE_SAMPLES];
+            let n = self.samples.len().min(MAX_SIZE_SAMPLES);
+            values.iter_mut().zip(&self.samples).for_each(|(v, s)| *v = side(s));
+            let index = ((n - 1) as f32 * SIZE_QUANTILE).round() as usize;
+            *values[..n].select_nth_unstable_by(index, f32::total_cmp).1
         };
-        Some((
-            quantile(self.samples.iter().map(|s| s.1).collect()),
-            quantile(self.samples.iter().map(|s| s.2).collect()),
-        ))
+        Some((quantile(|s| s.1), quantile(|s| s.2)))
     }
 
     /// Takes `other`'s sizes (a deleted filter's, on the same marker) as

@@ -14,8 +14,17 @@
 //! the same truncated kernel, and at most 2 levels from a 2-D convolution
 //! truncated at 5σ. Edges replicate the border pixel.
 
+use crate::scratch;
 use image::RgbImage;
 use rayon::prelude::*;
+use std::cell::RefCell;
+
+thread_local! {
+    /// A row of the horizontal pass, in Q7 with its replicated border.
+    static PADDED_ROW: RefCell<Vec<u16>> = RefCell::default();
+    /// A row of the vertical pass's sums, in Q7.
+    static COLUMN_SUMS: RefCell<Vec<u16>> = RefCell::default();
+}
 
 /// Below this σ the Q16 center weight would be 1.0 and the blur is a copy.
 pub const MIN_BLUR_SIGMA_PX: f32 = 0.25;
@@ -112,21 +121,21 @@ impl GaussianBlur {
         rows_q7.resize(stride * height as usize, 0);
 
         let src_raw: &[u8] = src.as_raw();
-        rows_q7.par_chunks_mut(stride).zip(src_raw.par_chunks(stride)).for_each_init(
-            || vec![0u16; stride + 6 * radius],
-            |padded, (out, row)| {
+        rows_q7.par_chunks_mut(stride).zip(src_raw.par_chunks(stride)).for_each(|(out, row)| {
+            scratch::with(&PADDED_ROW, |padded| {
+                let padded = scratch::fit(padded, stride + 6 * radius);
                 pad_row_q7(row, radius, padded);
                 let padded: &[u16] = padded;
                 convolve_taps(out, weights, |k| &padded[3 * k..3 * k + stride]);
-            },
-        );
+            })
+        });
 
         let rows_q7: &[u16] = rows_q7;
         let last_row = height as usize - 1;
         let dst_raw: &mut [u8] = dst.as_mut();
-        dst_raw.par_chunks_mut(stride).enumerate().for_each_init(
-            || vec![0u16; stride],
-            |acc, (y, out)| {
+        dst_raw.par_chunks_mut(stride).enumerate().for_each(|(y, out)| {
+            scratch::with(&COLUMN_SUMS, |acc| {
+                let acc = scratch::fit(acc, stride);
                 convolve_taps(acc, weights, |k| {
                     let yy = (y + k).saturating_sub(radius).min(last_row);
                     &rows_q7[yy * stride..(yy + 1) * stride]
@@ -134,8 +143,8 @@ impl GaussianBlur {
                 for (o, &a) in out.iter_mut().zip(acc.iter()) {
                     *o = ((a as u32 + 64) >> 7) as u8;
                 }
-            },
-        );
+            })
+        });
     }
 }
 

@@ -44,8 +44,20 @@
 
 use crate::codec::{Yuv420, ycbcr_row_to_rgb};
 use crate::geometry::MarkerBox;
+use crate::scratch;
 use image::RgbImage;
 use rayon::prelude::*;
+use std::cell::RefCell;
+
+/// A working row's luma, Cb and Cr sums, and its three planes' means
+/// (from YCbCr planes).
+type PlaneRows = (Vec<u16>, Vec<u16>, Vec<u16>, Vec<u8>);
+
+thread_local! {
+    static PLANE_ROWS: RefCell<PlaneRows> = RefCell::default();
+    /// A working row's column sums (from RGB).
+    static COLUMN_SUMS: RefCell<Vec<u16>> = RefCell::default();
+}
 
 /// The blur's σ at the working size must stay at least this, pixels.
 pub const MIN_WORKING_SIGMA_PX: f32 = 1.5;
@@ -161,9 +173,10 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
     let (y_plane, cb_plane, cr_plane) = planes.planes();
     let dst_raw: &mut [u8] = dst.as_mut();
     let ch = cb_plane.len() / cs;
-    dst_raw.par_chunks_mut(out_width * 3).enumerate().for_each_init(
-        || (vec![0u16; width], vec![0u16; cs], vec![0u16; cs], vec![0u8; 3 * cs]),
-        |(col_y, col_cb, col_cr, means), (oy, out)| {
+    dst_raw.par_chunks_mut(out_width * 3).enumerate().for_each(|(oy, out)| {
+        scratch::with(&PLANE_ROWS, |(col_y, col_cb, col_cr, means)| {
+            let (col_y, col_cb) = (scratch::fit(col_y, width), scratch::fit(col_cb, cs));
+            let (col_cr, means) = (scratch::fit(col_cr, cs), scratch::fit(means, 3 * cs));
             let rows = oy * s..((oy + 1) * s).min(height);
             let row_count = rows.len();
             if s == 2 {
@@ -227,8 +240,8 @@ fn shrink_yuv420_into(planes: &Yuv420, s: usize, dst: &mut RgbImage) {
                 block_means(col_y, s, row_count, &mut means[..out_width]);
             }
             ycbcr_row_to_rgb(y_means, cb_means, cr_means, out);
-        },
-    );
+        })
+    });
 }
 
 /// `out[j]`: the rounded mean of `a[2j]`, `a[2j + 1]`, `b[2j]` and
@@ -321,9 +334,9 @@ fn shrink_into(src: &RgbImage, s: usize, dst: &mut RgbImage) {
     let whole = width / s;
     let span = whole * s * 3;
     let dst_raw: &mut [u8] = dst.as_mut();
-    dst_raw.par_chunks_mut(out_stride).enumerate().for_each_init(
-        || vec![0u16; src_stride],
-        |columns, (oy, out)| {
+    dst_raw.par_chunks_mut(out_stride).enumerate().for_each(|(oy, out)| {
+        scratch::with(&COLUMN_SUMS, |columns| {
+            let columns = scratch::fit(columns, src_stride);
             let rows = oy * s..((oy + 1) * s).min(height);
             let row_count = rows.len();
             let row = |y: usize| &src_raw[y * src_stride..(y + 1) * src_stride];
@@ -365,8 +378,8 @@ fn shrink_into(src: &RgbImage, s: usize, dst: &mut RgbImage) {
                     *o = mean_byte(rest.iter().skip(c).step_by(3).map(|&v| u32::from(v)).sum(), recip);
                 }
             }
-        },
-    );
+        })
+    });
 }
 
 /// The 2x2 block means of rows `a` and `b` (exact rounded means: the

@@ -6,7 +6,9 @@
 //! 120 in the libjpeg-turbo build's plane conversions). The loops of the
 //! mask step take their buffers from the thread they run on instead, kept
 //! from row to row and from frame to frame, so a frame of a size the
-//! thread has seen allocates nothing in them.
+//! thread has seen allocates nothing in them. Each buffer is a row or two
+//! of the widest frame the thread has worked on: at most about 70 KiB a
+//! buffer, at the codec's 8192-pixel limit with the largest blur.
 
 use std::cell::RefCell;
 use std::thread::LocalKey;

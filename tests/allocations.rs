@@ -67,7 +67,16 @@ fn a_frame_allocates_little_beyond_what_the_codec_and_the_report_need() {
         })
         .collect();
     let (warm_up, measured) = frames.split_at(FRAMES as usize);
+    // A pool of a fixed size, so that the warm-up has given every thread
+    // its row buffers whatever the machine's core count.
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    pool.install(|| count(&mut step, warm_up, measured, config.jpeg_quality));
+}
 
+/// Steps through `warm_up`, then counts the allocations of stepping through
+/// `measured` and of the codec alone on the same frames.
+fn count(step: &mut MaskStep, warm_up: &[Frame], measured: &[Frame], quality: u8) {
+    let codec = step.codec();
     let _profiler = dhat::Profiler::builder().testing().build();
     for f in warm_up {
         let report = step.step(f);
@@ -80,7 +89,7 @@ fn a_frame_allocates_little_beyond_what_the_codec_and_the_report_need() {
         tracked += report.located.as_ref().map_or(0, |l| l.tracks.len());
         std::hint::black_box(&report);
     }
-    let step_per_frame = (blocks() - before) as f64 / f64::from(FRAMES);
+    let step_per_frame = (blocks() - before) as f64 / measured.len() as f64;
     assert!(tracked >= measured.len(), "the scene must keep the tracker busy: {tracked} tracks");
 
     // The codec alone on the same frames, in the form the step uses.
@@ -89,12 +98,12 @@ fn a_frame_allocates_little_beyond_what_the_codec_and_the_report_need() {
     for f in measured {
         let decoded = codec.decode_frame(&f.jpeg, &limits).unwrap();
         let jpeg = match decoded.pixels {
-            Pixels::Rgb(image) => codec.encode(&image, config.jpeg_quality),
-            Pixels::Yuv420(planes) => codec.encode_yuv420(&planes, config.jpeg_quality),
+            Pixels::Rgb(image) => codec.encode(&image, quality),
+            Pixels::Yuv420(planes) => codec.encode_yuv420(&planes, quality),
         };
         std::hint::black_box(jpeg.unwrap());
     }
-    let codec_per_frame = (blocks() - before) as f64 / f64::from(FRAMES);
+    let codec_per_frame = (blocks() - before) as f64 / measured.len() as f64;
 
     let own = step_per_frame - codec_per_frame;
     eprintln!("allocations per frame: step {step_per_frame:.1}, codec alone {codec_per_frame:.1}, own {own:.1}");

@@ -25,6 +25,17 @@
 //! much more of the 16 MiB than its colors need, and two mask threads
 //! classifying at once evicted each other from the shared L3 cache. The
 //! entries are the same; only where they are stored changed.
+//!
+//! **A summary in front of it.** In Z-order every aligned 8x8x8 cube of
+//! colors is 512 consecutive entries, and most cubes hold one value (on a
+//! real model 25,587 of the 32,768). A 32 KiB summary holds that value per
+//! cube, or [`MIXED`] where the entries differ, and stays in the core's
+//! cache. A pixel whose cube is uniform reads the summary only; the others
+//! read the table as before. On real frames 56% of pixels fall in uniform
+//! cubes, and a frame classifies in 3.2 instead of 4.6 ns a pixel when the
+//! decode and encode have just evicted the table from the cache
+//! (docs/benchmarks.md). The answers are the table's by construction: a
+//! uniform cube's value is every one of its entries.
 
 use super::adaboost::Model;
 use image::RgbImage;
@@ -34,6 +45,13 @@ use std::time::{Duration, Instant};
 
 /// Entries in the table: one per 24-bit RGB color.
 pub const TABLE_LEN: usize = 1 << 24;
+/// Entries in an aligned 8x8x8 cube of colors: consecutive in Z-order.
+const CUBE_LEN: usize = 512;
+/// Cubes in the table.
+const CUBES: usize = TABLE_LEN / CUBE_LEN;
+/// A cube summary entry for a cube whose entries differ. A cube of
+/// uniform 255 is marked so too and reads the table, which is still right.
+const MIXED: u8 = 255;
 
 /// η quantized to a byte, `round(255 η)`.
 pub fn quantize_eta(eta: f32) -> u8 {
@@ -73,6 +91,8 @@ pub struct EtaTable {
     eta_threshold: f32,
     threshold_q: u8,
     q: Box<[u8; TABLE_LEN]>,
+    /// Per aligned 8x8x8 cube, its entries' one value, or [`MIXED`].
+    cubes: Box<[u8; CUBES]>,
     build_time: Duration,
 }
 
@@ -81,7 +101,7 @@ impl std::fmt::Debug for EtaTable {
         f.debug_struct("EtaTable")
             .field("eta_threshold", &self.eta_threshold)
             .field("threshold_q", &self.threshold_q)
-            .field("size_bytes", &TABLE_LEN)
+            .field("size_bytes", &self.size_bytes())
             .field("build_time", &self.build_time)
             .finish_non_exhaustive()
     }
@@ -131,7 +151,8 @@ impl EtaTable {
                 *entry = table_entry(model.eta(color_at(c * CHUNK + k)), eta_threshold, tq);
             }
         });
-        Ok(Self { model, eta_threshold, threshold_q: tq, q, build_time: started.elapsed() })
+        let cubes = summarize(&q);
+        Ok(Self { model, eta_threshold, threshold_q: tq, q, cubes, build_time: started.elapsed() })
     }
 
     pub fn model(&self) -> &Arc<Model> {
@@ -147,7 +168,7 @@ impl EtaTable {
     }
     /// Memory held by the table, bytes.
     pub fn size_bytes(&self) -> usize {
-        TABLE_LEN
+        TABLE_LEN + CUBES
     }
     /// Wall-clock time [`EtaTable::build`] took.
     pub fn build_time(&self) -> Duration {
@@ -166,13 +187,28 @@ impl EtaTable {
         if width == 0 {
             return;
         }
-        let table: &[u8; TABLE_LEN] = &self.q;
+        let (table, cubes): (&[u8; TABLE_LEN], &[u8; CUBES]) = (&self.q, &self.cubes);
         out.par_chunks_mut(width).zip(image.as_raw().par_chunks(width * 3)).for_each(|(o, px)| {
             for (q, p) in o.iter_mut().zip(px.chunks_exact(3)) {
-                *q = table[index(p[0], p[1], p[2])];
+                let i = index(p[0], p[1], p[2]);
+                let cube = cubes[i / CUBE_LEN];
+                *q = if cube != MIXED { cube } else { table[i] };
             }
         });
     }
+}
+
+/// The cube summary of `q`: each aligned 8x8x8 cube's one value, or
+/// [`MIXED`] where its entries differ.
+fn summarize(q: &[u8; TABLE_LEN]) -> Box<[u8; CUBES]> {
+    let mut cubes: Box<[u8; CUBES]> =
+        vec![MIXED; CUBES].into_boxed_slice().try_into().expect("the vector has CUBES bytes");
+    cubes.par_iter_mut().zip(q.par_chunks(CUBE_LEN)).for_each(|(cube, entries)| {
+        if entries.iter().all(|&e| e == entries[0]) {
+            *cube = entries[0];
+        }
+    });
+    cubes
 }
 
 /// The same map as [`EtaTable::classify_into`], from the exact model
@@ -244,7 +280,7 @@ mod tests {
         classify_exact_into(table.model(), table.eta_threshold(), &img, &mut exact);
         assert_eq!(via_table, exact);
         assert!(table.build_time() > Duration::ZERO);
-        assert_eq!(table.size_bytes(), 16 << 20);
+        assert_eq!(table.size_bytes(), (16 << 20) + (32 << 10));
     }
 
     #[test]
@@ -267,6 +303,48 @@ mod tests {
         let lines: std::collections::HashSet<usize> =
             (0..64).map(|k| index(100 + (k >> 4) as u8, 40 + ((k >> 2) & 3) as u8, 8 + (k & 3) as u8) / 64).collect();
         assert_eq!(lines.len(), 1);
+    }
+
+    #[test]
+    fn a_cube_is_summarized_by_its_one_value_or_marked_mixed() {
+        let table = shared_table();
+        let (mut uniform, mut mixed) = (0, 0);
+        for (c, &summary) in table.cubes.iter().enumerate() {
+            let entries = &table.q[c * CUBE_LEN..(c + 1) * CUBE_LEN];
+            if summary == MIXED {
+                mixed += 1;
+                assert!(entries[0] == MIXED || entries.iter().any(|&e| e != entries[0]), "cube {c}");
+            } else {
+                uniform += 1;
+                assert!(entries.iter().all(|&e| e == summary), "cube {c}");
+            }
+        }
+        assert!(uniform > 1000 && mixed > 100, "the test model must have both: {uniform} uniform, {mixed} mixed");
+        // Every color of the cube holds the cube's index bits above the low nine.
+        for rgb in [[0u8, 0, 0], [7, 7, 7], [8, 0, 0], [200, 17, 99], [255, 255, 255]] {
+            let c = index(rgb[0], rgb[1], rgb[2]) / CUBE_LEN;
+            let corner = index(rgb[0] & !7, rgb[1] & !7, rgb[2] & !7);
+            assert_eq!(corner, c * CUBE_LEN, "{rgb:?}");
+        }
+    }
+
+    #[test]
+    fn classifying_through_the_summary_gives_every_pixel_its_entry() {
+        let table = shared_table();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        // Random colors, and smooth runs that stay inside cubes and cross them.
+        let img = RgbImage::from_fn(256, 64, |x, y| {
+            if y < 32 {
+                image::Rgb(rng.random())
+            } else {
+                image::Rgb([(x / 2 + y) as u8, (x * 3 / 4) as u8, (255 - x) as u8])
+            }
+        });
+        let mut out = vec![0; 256 * 64];
+        table.classify_into(&img, &mut out);
+        for (q, p) in out.iter().zip(img.pixels()) {
+            assert_eq!(*q, table.lookup(p.0), "{p:?}");
+        }
     }
 
     #[test]
